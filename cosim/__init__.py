@@ -1,0 +1,1 @@
+"""Co-simulation master, scenarios, recorders and the `cosim` command line."""
