@@ -153,7 +153,7 @@ def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
         raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
     for item in overrides:
         _apply_override(data, item)
-    lines = _KeyLines(text)
+    lines = _KeyLines(text, [item.partition("=")[0].strip() for item in overrides])
     scenario = _build(Scenario, data, (), lines, origin)
     scenario = replace(scenario, source=text, base_dir=base_dir)
     _check(scenario, lines, origin)
@@ -228,8 +228,9 @@ class _KeyLines:
     _HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?")
     _KEY = re.compile(r"^\s*([A-Za-z0-9_\-\"'.]+)\s*=")
 
-    def __init__(self, text: str) -> None:
+    def __init__(self, text: str, overridden: list[str] = ()) -> None:
         self.lines: dict[str, int] = {}
+        self.overridden = set(overridden)
         table: tuple[str, ...] = ()
         counts: dict[str, int] = {}
         for number, line in enumerate(text.splitlines(), start=1):
@@ -250,6 +251,8 @@ class _KeyLines:
 
     def at(self, path: tuple[str, ...]) -> str:
         """' (line N)' for the key or the nearest enclosing table that has a line, else ''."""
+        if ".".join(path) in self.overridden:
+            return " (from --set)"
         for end in range(len(path), 0, -1):
             number = self.lines.get(".".join(path[:end]))
             if number:

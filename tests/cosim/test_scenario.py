@@ -1,0 +1,100 @@
+"""Scenario files: the built-ins, overrides, and errors that name the key and the line."""
+
+import re
+
+import pytest
+
+from cosim import scenario as sc
+
+
+def test_builtins_load_with_the_papers_figures():
+    for name in sc.BUILTIN_SCENARIOS:
+        s = sc.load(name)
+        assert s.name == name
+        assert s.duration == 2.5
+        assert s.controller.model.dt == 0.01
+        assert (s.controller.n_max, s.controller.n_min) == (80, 6)
+        assert s.moves == [sc.Move(time=0.4, target=0.2, motion_time=0.6)]
+        assert s.noise.std == pytest.approx(0.5e-6, rel=1e-12)
+        assert s.controller.estimator.gain == [76.75, 47.40, 541.07]
+    assert sc.load("paper").plant.parameters == {"friction_model": "paper"}
+    assert sc.load("motor").plant.parameters == {"friction_model": "physical"}
+
+
+def test_builtin_text_is_the_file_a_user_copies(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(sc.builtin_text("paper"))
+    s = sc.load(path)
+    assert s.name == "paper"
+    assert s.base_dir == tmp_path
+    assert s.source == path.read_text()
+
+
+def test_overrides_reach_nested_keys_and_moves():
+    s = sc.load("motor", ["plant.parameters.mass=5.5", "moves.0.motion_time=0.3", "controller.kind=eompc"])
+    assert s.plant.parameters["mass"] == 5.5
+    assert s.moves[0].motion_time == 0.3
+    assert s.controller.kind == "eompc"
+    # A bare word is a string: friction models are named.
+    assert sc.load("motor", ["plant.parameters.friction_model=off"]).plant.parameters["friction_model"] == "off"
+
+
+def test_relative_fmu_paths_resolve_next_to_the_file(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('name = "x"\nduration = 1.0\n[plant]\nfmu = "plants/axis.fmu"\n')
+    assert sc.load(path).fmu_path() == tmp_path / "plants" / "axis.fmu"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('name = "x"\nduration = 1.0\n[controller]\nn_maxx = 3\n',
+         "controller.n_maxx (line 4): unknown key 'n_maxx' (did you mean 'n_max'?)"),
+        ('name = "x"\nduration = "long"\n', "duration (line 2): expected a number, found the string 'long'"),
+        ('name = "x"\n', "top level: missing key 'duration'"),
+        ('name = "x"\nduration = 1.0\n[controller]\nn_max = 8.5\n',
+         "controller.n_max (line 4): expected an integer, found float 8.5"),
+        ('name = "x"\nduration = 1.0\n\n[[moves]]\ntime = 0.1\ntarget = 0.3\nmotion_time = 0.5\n',
+         "moves.0.target (line 6): target 0.3 m is outside the position bounds [-0.25, 0.25] m"),
+        ('name = "x"\nduration = 1.0\n[[moves]]\ntime = 0.1\ntarget = 0.1\n',
+         "moves.0 (line 3): missing key 'motion_time'"),
+        ('name = "x"\nduration = 1.0\n[logs]\nrrd = "yes"\n', "logs.rrd (line 4): expected true or false, found the string 'yes'"),
+        ('name = "x"\nduration = -1.0\n', "duration (line 2): expected a positive run length in seconds, found -1.0"),
+        ('name = "x"\nduration = 1.0\n[plant]\nfmi_version = 4\n', "plant.fmi_version (line 4): expected 2 or 3, found 4"),
+    ],
+)
+def test_bad_files_name_the_key_and_line(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load(path)
+    assert str(info.value) == f"{path}: {message}"
+
+
+def test_malformed_toml_gives_the_line(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text('name = "x"\nduration = 1.0\n[plant\n')
+    with pytest.raises(sc.ScenarioError, match=re.escape(f"{path}: malformed TOML:") + ".*line 3"):
+        sc.load(path)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("nonsense", "bad --set 'nonsense': expected key=value, for example plant.parameters.mass=5.5"),
+        ("moves.3.target=0.1", "bad --set 'moves.3.target=0.1': moves.3 needs an index below 1"),
+        ("controller.n_min=two", "scenario 'paper': controller.n_min (from --set): expected an integer, found the string 'two'"),
+    ],
+)
+def test_bad_overrides(override, message):
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load("paper", [override])
+    assert str(info.value) == message
+
+
+def test_unknown_scenario_and_missing_file(tmp_path):
+    with pytest.raises(sc.ScenarioError, match=r"^unknown scenario 'nope': expected a file or one of motor, paper$"):
+        sc.load("nope")
+    missing = tmp_path / "missing.toml"
+    with pytest.raises(sc.ScenarioError, match=f"^scenario file '{re.escape(str(missing))}' does not exist$"):
+        sc.load(missing)
