@@ -1,0 +1,279 @@
+"""The `cosim` command line: a thin layer that parses, calls one library function, and reports.
+
+Errors are one line `Error: ...` on stderr: exit code 2 for bad input (usage, scenario, FMU file),
+1 for a run that fails. `--debug` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from contextlib import contextmanager
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Iterator
+
+import click
+
+KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
+
+# Table I of the paper, as published (SPEC section 1).
+PUBLISHED = {
+    "offset-free-eompc": {"energy_A2": 122.52, "rms_error_m": 1e-6, "motion_time": "guaranteed"},
+    "eompc": {"energy_A2": 139.04, "rms_error_m": 1e-3, "motion_time": "guaranteed"},
+    "offset-free-mpc": {"energy_A2": 200.81, "rms_error_m": 1e-6, "motion_time": "approximately"},
+}
+
+
+class UsageFailure(Exception):
+    """Bad input from the user: exit code 2."""
+
+
+def _version() -> str:
+    try:
+        return version("offset-free-eompc")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _classify(exc: BaseException) -> int | None:
+    """Exit code for a project error, None for anything else (a bug: show it)."""
+    from controller import ControllerError
+    from cosim.fmu import FmuFileError, PlantError
+    from cosim.master import RunFailed
+    from cosim.scenario import ScenarioError
+
+    if isinstance(exc, (UsageFailure, ScenarioError, FmuFileError, ControllerError, click.UsageError)):
+        return 2
+    if isinstance(exc, (RunFailed, PlantError)):
+        return 1
+    try:
+        from models import BuildError
+    except ImportError:
+        return None
+    return 1 if isinstance(exc, BuildError) else None
+
+
+class _Group(click.Group):
+    """Turns project errors into one line on stderr and an exit code, instead of a traceback."""
+
+    def main(self, args=None, prog_name=None, **kwargs):  # noqa: D401 - click's signature
+        debug = "--debug" in (sys.argv[1:] if args is None else args)
+        try:
+            return super().main(args=args, prog_name=prog_name, standalone_mode=False, **kwargs)
+        except click.exceptions.Exit as exc:
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("Error: interrupted", err=True)
+            sys.exit(1)
+        except click.ClickException as exc:
+            click.echo(f"Error: {exc.format_message()}", err=True)
+            sys.exit(2 if isinstance(exc, click.UsageError) else exc.exit_code)
+        except (Exception, KeyboardInterrupt) as exc:
+            code = _classify(exc)
+            if code is None or debug:
+                raise
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            click.echo(f"Error: {message}", err=True)
+            logs = getattr(getattr(exc, "summary", None), "logs", None)
+            if logs and any(logs.values()):
+                kept = ", ".join(p for p in logs.values() if p)
+                click.echo(f"Logs up to the failure: {kept}", err=True)
+            sys.exit(code)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(_version(), "--version", prog_name="cosim")
+@click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
+def cli(debug: bool) -> None:
+    """Offset-free energy-optimal MPC, co-simulated against plant FMUs.
+
+    \b
+    Examples:
+      cosim run                       # the built-in 'motor' scenario, offset-free EOMPC
+      cosim compare                   # Table I and Fig. 4-6 of the paper
+      cosim scenario show paper > my.toml
+    """
+
+
+def _progress_enabled(json_out: bool) -> bool:
+    return not json_out and sys.stderr.isatty() or os.environ.get("COSIM_PROGRESS") == "1"
+
+
+@contextmanager
+def _progress(label: str, enabled: bool) -> Iterator:
+    """A rich progress bar on stderr; yields a callback(done, total), or None when disabled."""
+    if not enabled:
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(label, total=None)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield update
+
+
+def _load(scenario: str, sets: tuple[str, ...]):
+    from cosim.scenario import load
+
+    return load(scenario, list(sets))
+
+
+# --------------------------------------------------------------------------------------------------
+
+
+@cli.command()
+@click.argument("scenario", default="motor", metavar="[SCENARIO]")
+@click.option("--controller", "kind", type=click.Choice(KINDS), help="Controller (default: the scenario's).")
+@click.option("--fmu", type=click.Path(path_type=Path), help="Use this FMU as the plant.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
+@click.option("--out", type=click.Path(path_type=Path), help="Log file stem or folder (default: logs/).")
+@click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
+@click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
+def run(scenario: str, kind: str | None, fmu: Path | None, sets: tuple[str, ...], out: Path | None,
+        no_logs: bool, json_out: bool) -> None:
+    """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
+
+    \b
+    Examples:
+      cosim run
+      cosim run paper --controller eompc
+      cosim run motor --set moves.0.motion_time=0.3 --json
+      cosim run my.toml --fmu my_axis.fmu --out logs/trial1
+    """
+    from cosim.master import run as run_scenario
+
+    s = _load(scenario, sets)
+    with _progress(f"{s.name} / {kind or s.controller.kind}", _progress_enabled(json_out)) as progress:
+        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)
+    if json_out:
+        click.echo(result.summary.to_json(indent=None))
+    else:
+        from cosim.report import print_run
+
+        print_run(result.summary)
+
+
+@cli.command()
+@click.argument("scenario", default="paper", metavar="[SCENARIO]")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
+@click.option("--out", type=click.Path(path_type=Path), help="Folder for figures and logs (default: logs/compare-...).")
+@click.option("--no-logs", is_flag=True, help="Write figures only, no .rrd/.mcap logs.")
+@click.option("--json", "json_out", is_flag=True, help='Print {"runs": [...], "published": {...}} as JSON.')
+def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
+    """Run the three controllers on SCENARIO (default: paper): Table I and Fig. 4-6.
+
+    \b
+    Examples:
+      cosim compare
+      cosim compare motor --out logs/motor-comparison
+      cosim compare --json
+    """
+    from cosim.compare import compare as run_compare
+
+    s = _load(scenario, sets)
+    with _progress(f"compare {s.name}", _progress_enabled(json_out)) as progress:
+        result = run_compare(s, out=out, logs=not no_logs, progress=progress)
+    if json_out:
+        click.echo(json.dumps({"runs": [r.summary.to_dict() for r in result.runs], "published": PUBLISHED,
+                               "figures": [str(p) for p in result.figures]}, allow_nan=False))
+    else:
+        from cosim.report import print_comparison
+
+        print_comparison(result, PUBLISHED)
+
+
+@cli.command()
+@click.option("--out", type=click.Path(path_type=Path), help="Folder for the .fmu files (default: the user cache).")
+def build(out: Path | None) -> None:
+    """Build the plant FMUs (FMI 2.0 and 3.0) from their C sources.
+
+    \b
+    Example:
+      cosim build --out build/fmus
+    """
+    import models
+
+    for path in models.build_all(out):
+        click.echo(str(path))
+
+
+@cli.command()
+@click.argument("fmu", type=click.Path(path_type=Path))
+def inspect(fmu: Path) -> None:
+    """Show an FMU's FMI version, kinds and variables.
+
+    \b
+    Example:
+      cosim inspect linear_motor.fmu
+    """
+    from cosim.report import print_fmu
+
+    print_fmu(fmu)
+
+
+@cli.command()
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--web", is_flag=True, help="Serve the web viewer on 127.0.0.1 instead of opening a window.")
+@click.option("--port", type=int, default=9090, show_default=True, help="Web viewer port (with --web).")
+def view(log: Path, web: bool, port: int) -> None:
+    """Open a .rrd recording in the Rerun viewer (listening on localhost only).
+
+    \b
+    Examples:
+      cosim view logs/motor-offset-free-eompc-20261213-101500-000.rrd
+      cosim view run.rrd --web --port 9090
+    """
+    from cosim import viewer
+
+    if not log.exists():
+        raise UsageFailure(f"recording {str(log)!r} does not exist")
+    if log.suffix != ".rrd":
+        raise UsageFailure(f"{str(log)!r} is not a Rerun recording: expected a .rrd file")
+    if web:
+        viewer.serve_forever(log, port=port, echo=lambda line: click.echo(line, err=True))
+    else:
+        viewer.open_viewer(log)
+
+
+@cli.group()
+def scenario() -> None:
+    """Built-in scenarios."""
+
+
+@scenario.command("show")
+@click.argument("name")
+def scenario_show(name: str) -> None:
+    """Print a built-in scenario as TOML, to start a file of one's own.
+
+    \b
+    Example:
+      cosim scenario show paper > my.toml
+    """
+    from cosim.scenario import builtin_text
+
+    click.echo(builtin_text(name), nl=False)
+
+
+@scenario.command("list")
+def scenario_list() -> None:
+    """List the built-in scenarios."""
+    from cosim.scenario import BUILTIN_SCENARIOS, load
+
+    for name in BUILTIN_SCENARIOS:
+        click.echo(f"{name}: {load(name).description}")
+
+
+def main() -> None:
+    cli()
+
+
+if __name__ == "__main__":
+    main()

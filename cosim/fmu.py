@@ -1,0 +1,321 @@
+"""The plant as a co-simulation FMU (FMI 2.0 or 3.0), through fmpy.
+
+Variable names are resolved to value references once, when the plant is opened; every FMI call of the
+loop then goes through `_call`, the one place that turns a bad status into a `PlantError` naming the
+call, the status, the time and the FMU's last log message. The hot path reuses preallocated ctypes
+buffers: fmpy's `getReal`/`setReal` allocate new ones on every call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import difflib
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+
+STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class PlantError(RuntimeError):
+    """The FMU failed during a run (a bad status, a NaN output)."""
+
+
+class FmuFileError(ValueError):
+    """The file is not a usable co-simulation FMU, or its variables do not fit the mapping."""
+
+
+@dataclass(frozen=True, slots=True)
+class Mapping:
+    """FMU variable names by role; optional roles may be None."""
+
+    input: str = "u"
+    position: str = "position"
+    velocity: str | None = "velocity"
+    disturbance: str | None = "disturbance"
+
+
+@dataclass(frozen=True, slots=True)
+class Outputs:
+    position: float
+    velocity: float  # NaN when the FMU has no velocity output
+    disturbance: float  # NaN when the FMU has no disturbance output
+
+
+def describe(path: Path) -> Any:
+    """The model description of an FMU file, or a one-line FmuFileError saying what is wrong."""
+    path = Path(path)
+    if not path.exists():
+        raise FmuFileError(f"FMU {str(path)!r} does not exist")
+    if path.is_dir():
+        raise FmuFileError(f"FMU {str(path)!r} is a folder, expected an .fmu file")
+    try:
+        return read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises plain Exceptions, zipfile and lxml their own
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise FmuFileError(f"{str(path)!r} is not an FMU: {reason}") from None
+
+
+def _variables_text(md: Any, causalities: tuple[str, ...]) -> str:
+    names = [v.name for v in md.modelVariables if v.causality in causalities]
+    return ", ".join(names) if names else "none"
+
+
+class Plant:
+    """A co-simulation FMU instance stepped by the master. Use as a context manager."""
+
+    def __init__(
+        self,
+        path: Path,
+        mapping: Mapping = Mapping(),
+        parameters: dict[str, Any] | None = None,
+        *,
+        start_time: float = 0.0,
+        instance_name: str = "plant",
+    ) -> None:
+        self.path = Path(path)
+        md = describe(self.path)
+        if md.fmiVersion not in ("2.0", "3.0"):
+            raise FmuFileError(f"{self.path.name}: FMI version {md.fmiVersion} is not supported, expected 2.0 or 3.0")
+        if md.coSimulation is None:
+            raise FmuFileError(
+                f"{self.path.name} is a Model Exchange FMU only; the master needs a co-simulation FMU"
+            )
+        self.md = md
+        self.fmi_version = int(md.fmiVersion[0])
+        self.messages: list[str] = []
+        self._by_name = {v.name: v for v in md.modelVariables}
+        self.mapping = mapping
+        self._vr_u = self._resolve(mapping.input, "input", ("input",))
+        outputs = [(mapping.position, "position")]
+        outputs += [(name, role) for name, role in ((mapping.velocity, "velocity"), (mapping.disturbance, "disturbance")) if name]
+        self._out_roles = [role for _, role in outputs]
+        self._out_vrs = [self._resolve(name, role, ("output", "local")) for name, role in outputs]
+        self._parameters = self._resolve_parameters(parameters or {})
+
+        self.time = start_time
+        self._unzipdir = tempfile.mkdtemp(prefix="cosim-fmu-")
+        self._fmu: Any = None
+        self._initialised = False
+        try:
+            self._open(instance_name, start_time)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- set-up, before the loop -------------------------------------------------------------------
+
+    def _resolve(self, name: str, role: str, causalities: tuple[str, ...]) -> int:
+        var = self._by_name.get(name)
+        if var is None:
+            close = difflib.get_close_matches(name, list(self._by_name), n=3)
+            hint = f"; close names: {', '.join(close)}" if close else ""
+            wanted = "inputs" if role == "input" else "outputs"
+            raise FmuFileError(
+                f"{self.path.name} has no variable {name!r} for the {role}{hint} "
+                f"({wanted} it has: {_variables_text(self.md, causalities)})"
+            )
+        if var.causality not in causalities:
+            raise FmuFileError(
+                f"{self.path.name}: variable {name!r} for the {role} has causality {var.causality!r}, "
+                f"expected {' or '.join(causalities)}"
+            )
+        if var.type not in ("Real", "Float64"):
+            raise FmuFileError(f"{self.path.name}: variable {name!r} for the {role} is {var.type}, expected a real")
+        return var.valueReference
+
+    def _resolve_parameters(self, parameters: dict[str, Any]) -> list[tuple[Any, Any]]:
+        resolved = []
+        for name, value in parameters.items():
+            var = self._by_name.get(name)
+            if var is None:
+                close = difflib.get_close_matches(name, list(self._by_name), n=3)
+                hint = f"; close names: {', '.join(close)}" if close else ""
+                raise FmuFileError(
+                    f"{self.path.name} has no parameter {name!r}{hint} "
+                    f"(parameters it has: {_variables_text(self.md, ('parameter', 'structuralParameter'))})"
+                )
+            if var.causality not in ("parameter", "structuralParameter", "input"):
+                raise FmuFileError(
+                    f"{self.path.name}: {name!r} has causality {var.causality!r} and cannot be set, expected a parameter"
+                )
+            resolved.append((var, self._coerce(var, value)))
+        return resolved
+
+    def _coerce(self, var: Any, value: Any) -> Any:
+        kind = var.type
+        if kind == "Enumeration":
+            items = {item.name: int(item.value) for item in var.declaredType.items}
+            if isinstance(value, str):
+                if value not in items:
+                    raise FmuFileError(
+                        f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}"
+                    )
+                return items[value]
+            if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
+                return value
+            raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}")
+        if kind in ("Real", "Float64", "Float32"):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected a number")
+            return float(value)
+        if kind in ("Integer", "Int32", "Int64", "UInt32", "Int16", "Int8", "UInt8", "UInt16", "UInt64"):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected an integer")
+            return value
+        if kind == "Boolean":
+            if not isinstance(value, bool):
+                raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected true or false")
+            return value
+        if kind == "String":
+            return str(value)
+        raise FmuFileError(f"{self.path.name}: parameter {var.name!r} has type {kind}, which the master cannot set")
+
+    def _log(self, status: int, category: bytes | str | None, message: bytes | str | None) -> None:
+        def text(b: bytes | str | None) -> str:
+            return b.decode("utf-8", "replace") if isinstance(b, bytes) else (b or "")
+
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        self.messages.append(f"[{label}] {text(category)}: {text(message)}".replace(": : ", ": "))
+        del self.messages[:-50]  # keep the last few: enough to explain a failure
+
+    def _open(self, instance_name: str, start_time: float) -> None:
+        extract(str(self.path), unzipdir=self._unzipdir)
+        md = self.md
+        args = dict(guid=md.guid, unzipDirectory=self._unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=instance_name)
+        if self.fmi_version == 2:
+            from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+            from fmpy.logging import addLoggerProxy
+            from fmpy.fmi1 import calloc, free
+
+            self._fmu = FMU2Slave(**args)
+            callbacks = fmi2CallbackFunctions()
+            callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: self._log(status, cat, msg))
+            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(ctypes.byref(callbacks))
+            self._callbacks = callbacks  # keep alive as long as the instance
+            self._call("fmi2Instantiate", lambda: self._fmu.instantiate(callbacks=callbacks, loggingOn=True))
+            self._call("fmi2SetupExperiment", lambda: self._fmu.setupExperiment(startTime=start_time))
+        else:
+            from fmpy.fmi3 import FMU3Slave
+
+            self._fmu = FMU3Slave(**args)
+            self._call("fmi3InstantiateCoSimulation", lambda: self._fmu.instantiate(
+                loggingOn=True, logMessage=lambda env, status, cat, msg: self._log(status, cat, msg)))
+        for var, value in self._parameters:  # fixed and tunable parameters alike go in before initialisation
+            self._set(var, value)
+        if self.fmi_version == 2:
+            self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+            self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        else:
+            self._call("fmi3EnterInitializationMode", lambda: self._fmu.enterInitializationMode(startTime=start_time))
+            self._call("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._initialised = True
+        self._prepare_hot_path()
+
+    def _set(self, var: Any, value: Any) -> None:
+        fmu, vr, v = self._fmu, [var.valueReference], value
+        if self.fmi_version == 2:
+            setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
+                      "Boolean": fmu.setBoolean, "String": fmu.setString}[var.type]
+            self._call(f"fmi2Set{var.type if var.type != 'Enumeration' else 'Integer'}({var.name}={value!r})",
+                       lambda: setter(vr, [v]))
+        else:
+            setter_name = {"Float64": "setFloat64", "Float32": "setFloat32", "Enumeration": "setInt64",
+                           "Boolean": "setBoolean", "String": "setString"}.get(var.type, f"set{var.type}")
+            self._call(f"fmi3{setter_name[3:]}({var.name}={value!r})", lambda: getattr(fmu, setter_name)(vr, [v]))
+
+    def _prepare_hot_path(self) -> None:
+        fmu, comp = self._fmu, self._fmu.component
+        n = len(self._out_vrs)
+        vr_out = (ctypes.c_uint * n)(*self._out_vrs)
+        self._values = (ctypes.c_double * n)()
+        vr_in = (ctypes.c_uint * 1)(self._vr_u)
+        self._u = (ctypes.c_double * 1)()
+        values, u = self._values, self._u
+        if self.fmi_version == 2:
+            self._get = lambda: fmu.fmi2GetReal(comp, vr_out, n, values)
+            self._put = lambda: fmu.fmi2SetReal(comp, vr_in, 1, u)
+            self._advance = lambda t, h: fmu.fmi2DoStep(comp, t, h, 1)
+            self._names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
+        else:
+            self._get = lambda: fmu.fmi3GetFloat64(comp, vr_out, n, values, n)
+            self._put = lambda: fmu.fmi3SetFloat64(comp, vr_in, 1, u, 1)
+            flags = [ctypes.c_bool() for _ in range(3)]
+            last = ctypes.c_double()
+            refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+            self._step_flags = flags
+
+            def advance(t: float, h: float) -> None:
+                fmu.fmi3DoStep(comp, t, h, True, *refs)
+                if flags[1].value:
+                    raise PlantError(f"{self.path.name} asked to terminate the simulation at t = {t + h:g} s")
+
+            self._advance = advance
+            self._names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep")
+
+    # -- the loop ------------------------------------------------------------------------------------
+
+    def _call(self, name: str, fn: Callable[[], Any]) -> Any:
+        """The one choke point: run an FMI call and turn a bad status into a PlantError."""
+        try:
+            return fn()
+        except FMICallException as exc:
+            label = STATUS[exc.status] if 0 <= exc.status < len(STATUS) else str(exc.status)
+            last = f": {self.messages[-1]}" if self.messages else ""
+            raise PlantError(f"{name} returned {label} at t = {self.time:g} s{last}") from None
+        except PlantError:
+            raise
+        except Exception as exc:  # fmpy raises plain Exceptions (e.g. instantiate returned NULL)
+            last = f": {self.messages[-1]}" if self.messages else ""
+            raise PlantError(f"{name} failed at t = {self.time:g} s: {exc}{last}") from None
+
+    def read(self) -> Outputs:
+        self._call(self._names[0], self._get)
+        values = dict(zip(self._out_roles, self._values))
+        position = values["position"]
+        if not math.isfinite(position):
+            raise PlantError(
+                f"{self.path.name}: output {self.mapping.position!r} is {position} at t = {self.time:g} s"
+            )
+        return Outputs(position, values.get("velocity", math.nan), values.get("disturbance", math.nan))
+
+    def set_input(self, u: float) -> None:
+        self._u[0] = u
+        self._call(self._names[1], self._put)
+
+    def step(self, h: float) -> None:
+        t = self.time
+        self._call(self._names[2], lambda: self._advance(t, h))
+        self.time = t + h
+
+    # -- tear-down -----------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Terminate and free the instance and remove the extracted folder; safe to call twice."""
+        fmu, self._fmu = self._fmu, None
+        try:
+            if fmu is not None and getattr(fmu, "component", None):
+                if self._initialised:
+                    try:
+                        fmu.terminate()
+                    except Exception:
+                        pass  # the instance may already be in an error state; freeing is what matters
+                fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

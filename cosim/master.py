@@ -1,0 +1,210 @@
+"""The co-simulation master: one run of a scenario, the FMU stepped against the controller.
+
+Everything that can be prepared is prepared before the loop (FMU built and opened, names resolved,
+controller and its QPs set up, noise drawn, arrays allocated); the loop itself reads: measure, control,
+record, step. Recorders are handed in; the master imports no logging library.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+import controller as ctl
+from cosim import fmu as fmu_mod
+from cosim.recorders import Recorder, open_recorders
+from cosim.scenario import Scenario
+from cosim.signals import RunInfo, Signals
+from cosim.summary import RunSummary, summarize
+
+Progress = Callable[[int, int], None]
+
+# Arrays the loop fills, one value per sample; the summary and the comparison plots read them.
+_ARRAYS = (
+    "t", "position_ref", "position_measured", "position_true", "current", "disturbance_acting",
+    "disturbance_estimate", "horizon", "k_star", "qps", "controller_time_s",
+)
+
+
+class RunFailed(RuntimeError):
+    """A run that stopped before its end; `summary` covers the samples done, logs are finalised."""
+
+    def __init__(self, message: str, summary: RunSummary) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+@dataclass(frozen=True)
+class RunResult:
+    summary: RunSummary
+    arrays: dict[str, np.ndarray]  # per-sample values of _ARRAYS, for plots
+
+
+def plant_path(scenario: Scenario, fmu: Path | None = None) -> Path:
+    """The FMU of a scenario: an explicit path, a user FMU, or a built-in one built when needed."""
+    if fmu is not None:
+        return Path(fmu)
+    builtin = scenario.builtin_plant
+    if builtin is None:
+        return scenario.fmu_path()
+    import models  # imported here: building is only needed for built-in plants
+
+    return models.ensure_fmu(builtin, scenario.plant.fmi_version)
+
+
+def build_controller(scenario: Scenario, kind: str | None = None) -> ctl.Controller:
+    c = scenario.controller
+    m = c.model
+    model = ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
+    e = c.estimator
+    estimator = ctl.EstimatorSettings(
+        bandwidth_hz=e.bandwidth_hz,
+        poles=None if e.poles is None else np.array(e.poles, float),
+        gain=None if e.gain is None else np.array(e.gain, float),
+        gain_form=e.gain_form,
+    )
+    extra = {} if c.backend is None else {"backend": c.backend}
+    settings = ctl.ControllerSettings(
+        n_max=c.n_max, n_min=c.n_min, u_min=c.u_min, u_max=c.u_max, y_min=c.y_min, y_max=c.y_max,
+        ru=c.ru, qy=c.qy, estimator=estimator, **extra,
+    )
+    return ctl.make_controller(kind or c.kind, model, settings)
+
+
+def log_stem(scenario: Scenario, kind: str, out: Path | None = None) -> Path:
+    """`out` (a file stem or a folder), or logs/<scenario>-<controller>-<timestamp>."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S-%f")[:-3]
+    name = f"{scenario.name}-{kind}-{stamp}"
+    if out is None:
+        return Path(scenario.logs.dir) / name
+    out = Path(out)
+    if out.is_dir() or str(out).endswith(("/", "\\")):
+        return out / name
+    return out.with_suffix("") if out.suffix in (".rrd", ".mcap", ".json") else out
+
+
+def run(
+    scenario: Scenario,
+    *,
+    kind: str | None = None,
+    fmu: Path | None = None,
+    logs: Iterable[str] | None = None,
+    out: Path | None = None,
+    progress: Progress | None = None,
+) -> RunResult:
+    """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says)."""
+    kind = kind or scenario.controller.kind
+    controller = build_controller(scenario, kind)
+    path = plant_path(scenario, fmu)
+    v = scenario.plant.variables
+    mapping = fmu_mod.Mapping(v.input, v.position, v.velocity, v.disturbance)
+    kinds = [k for k in ("rrd", "mcap") if getattr(scenario.logs, k)] if logs is None else list(logs)
+
+    dt = controller.dt
+    steps = int(round(scenario.duration / dt))
+    noise = np.random.default_rng(scenario.noise.seed).normal(0.0, scenario.noise.std, steps)
+    arrays = {name: np.full(steps, np.nan) for name in _ARRAYS}
+    moves = [ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves]
+    stem = log_stem(scenario, kind, out) if kinds else None
+    info = RunInfo(scenario.name, kind, dt, str(path), controller.n_max, scenario.source)
+
+    with fmu_mod.Plant(path, mapping, scenario.plant.parameters) as plant:
+        recorders = open_recorders(kinds, stem, info) if stem is not None else []
+        log_paths = {k: str(stem.with_suffix(f".{k}")) if k in kinds else None for k in ("rrd", "mcap")}
+        log_paths["summary"] = str(stem.with_suffix(".json")) if stem is not None else None
+        done, error, wall = 0, None, 0.0
+        start = time.perf_counter()
+        try:
+            done = _loop(plant, controller, moves, noise, arrays, recorders, scenario, progress)
+        except KeyboardInterrupt:
+            error = f"interrupted at t = {_t_of(arrays, dt):g} s"
+        except (fmu_mod.PlantError, ctl.ControllerError) as exc:
+            error = f"{exc}"
+        except BaseException as exc:  # a bug: finalise the logs with what happened, then let it surface
+            error = f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            wall = time.perf_counter() - start
+            if error is not None or done < steps:
+                done = int(np.count_nonzero(~np.isnan(arrays["current"])))
+            summary = summarize(
+                scenario=scenario.name, controller=kind, fmu=str(path), dt=dt, n_min=scenario.controller.n_min,
+                moves=moves, arrays=arrays, steps=done, settle_band=scenario.summary.settle_band,
+                rms_window=scenario.summary.rms_window, wall_time_s=wall,
+                status="ok" if error is None and done == steps else "failed",
+                error=error if error is not None else (None if done == steps else "the run stopped early"),
+                logs=log_paths,
+            )
+            _close(recorders, summary)
+            if stem is not None:
+                summary.write_json(stem.with_suffix(".json"))
+    if summary.status != "ok":
+        raise RunFailed(summary.error or "the run failed", summary)
+    return RunResult(summary, arrays)
+
+
+def _t_of(arrays: dict[str, np.ndarray], dt: float) -> float:
+    done = np.count_nonzero(~np.isnan(arrays["current"]))
+    return done * dt
+
+
+def _close(recorders: Sequence[Recorder], summary: RunSummary) -> None:
+    for recorder in recorders:
+        recorder.close(summary=summary.to_dict(), error=summary.error)
+
+
+def _loop(
+    plant: fmu_mod.Plant,
+    controller: ctl.Controller,
+    moves: list,
+    noise: np.ndarray,
+    a: dict[str, np.ndarray],
+    recorders: Sequence[Recorder],
+    scenario: Scenario,
+    progress: Progress | None,
+) -> int:
+    dt, steps = controller.dt, noise.size
+    c = scenario.controller
+    first = plant.read()
+    y0 = first.position + noise[0]
+    controller.reset(y0)
+    every = max(1, steps // 100)
+    clock = time.perf_counter
+    for k in range(steps):
+        t = k * dt
+        out = first if k == 0 else plant.read()
+        y = out.position + noise[k]
+        ref = ctl.reference_at(moves, t, dt, y0)
+        tic = clock()
+        step = controller.step(y, ref)
+        elapsed = clock() - tic
+        u = float(step.u[0])
+        plant.set_input(u)
+
+        d_hat = float(step.d_hat[0]) if step.d_hat.size else math.nan
+        y_ref = float(ref.y_ref[0])
+        a["t"][k], a["position_ref"][k], a["position_measured"][k], a["position_true"][k] = t, y_ref, y, out.position
+        a["disturbance_acting"][k], a["disturbance_estimate"][k] = out.disturbance, d_hat
+        a["horizon"][k], a["k_star"][k], a["qps"][k], a["controller_time_s"][k] = step.n, step.k_star, step.qps, elapsed
+        a["current"][k] = u  # last: a filled `current` marks the sample as done
+        if recorders:
+            signals = Signals(
+                t=t, position_ref=y_ref, position_measured=y, position_true=out.position, velocity=out.velocity,
+                current=u, current_min=c.u_min, current_max=c.u_max, disturbance_acting=out.disturbance,
+                disturbance_estimate=d_hat, current_target=float(step.u_ref[0]) if step.u_ref.size else 0.0,
+                horizon=step.n, k_star=step.k_star, motion_time_remaining=step.k_star * dt,
+                solve_time_s=elapsed, qps=step.qps, iterations=step.iterations, status=step.status,
+                plan_position=step.y_plan[:, 0], plan_current=step.u_plan[:, 0],
+            )
+            for recorder in recorders:
+                recorder.sample(t, signals)
+        plant.step(dt)
+        if progress is not None and (k % every == 0 or k == steps - 1):
+            progress(k + 1, steps)
+    return steps

@@ -1,0 +1,80 @@
+"""PNG figures like the paper's Fig. 4 (motion time, positions, currents, output error), Fig. 5
+(estimated disturbance) and Fig. 6 (its detail at the target). Matplotlib without a display."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+import numpy as np  # noqa: E402
+
+STYLE = {  # the paper's line styles
+    "offset-free-eompc": dict(color="tab:blue", linestyle="-", label="offset-free EOMPC"),
+    "eompc": dict(color="tab:green", linestyle="--", label="EOMPC"),
+    "offset-free-mpc": dict(color="tab:red", linestyle="-.", label="offset-free MPC"),
+}
+
+
+def write_figures(runs, scenario, out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [_fig4(runs, out / "fig4-motion.png", scenario.controller.u_min, scenario.controller.u_max)]
+    with_estimate = [r for r in runs if np.isfinite(r.arrays["disturbance_estimate"]).any()]
+    if with_estimate:
+        arrival = max((m.time + m.motion_time for m in scenario.moves), default=0.0)
+        paths.append(_fig_disturbance(with_estimate, out / "fig5-disturbance.png", None))
+        paths.append(_fig_disturbance(with_estimate, out / "fig6-disturbance-detail.png", arrival - 0.1))
+    return paths
+
+
+def _fig4(runs, path: Path, u_min: float, u_max: float) -> Path:
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9.5), sharex=True, constrained_layout=True)
+    a0 = runs[0].arrays
+    ax[0].step(a0["t"], a0["k_star"] * runs[0].summary.dt, where="post", color="k")
+    ax[0].set_ylabel("motion time\nremaining [s]")
+    ax[0].set_title("(a) requested motion time", loc="left", fontsize=9)
+    ax[1].plot(a0["t"], a0["position_ref"], ":", color="k", label="reference")
+    for r in runs:
+        a, st = r.arrays, STYLE[r.summary.controller]
+        ax[1].plot(a["t"], a["position_true"], **st)
+        ax[2].step(a["t"], a["current"], where="post", **st)
+        ax[3].plot(a["t"], (a["position_ref"] - a["position_true"]) * 1e3, **st)
+    ax[1].set_ylabel("position [m]")
+    ax[1].set_title("(b) carriage position", loc="left", fontsize=9)
+    ax[1].legend(fontsize=8, loc="lower right")
+    for bound in (u_min, u_max):
+        ax[2].axhline(bound, color="0.6", lw=0.8)
+    ax[2].set_ylabel("current [A]")
+    ax[2].set_title("(c) current (bounds in grey)", loc="left", fontsize=9)
+    ax[3].set_yscale("symlog", linthresh=1e-3)
+    ax[3].set_ylabel("output error [mm]\n(symlog, linear below 1 um)")
+    ax[3].set_title("(d) output error, reference minus true position", loc="left", fontsize=9)
+    ax[3].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fig_disturbance(runs, path: Path, t_from: float | None) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
+    a0 = runs[0].arrays
+    mask = np.ones_like(a0["t"], bool) if t_from is None else a0["t"] >= t_from
+    if np.isfinite(a0["disturbance_acting"]).any():
+        ax.step(a0["t"][mask], a0["disturbance_acting"][mask], where="post", color="0.5", lw=1,
+                label=f"acting ({STYLE[runs[0].summary.controller]['label']} run)")
+    for r in runs:
+        a = r.arrays
+        ax.plot(a["t"][mask], a["disturbance_estimate"][mask], **STYLE[r.summary.controller])
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("disturbance [A]")
+    title = "Estimated disturbance" if t_from is None else "Estimated disturbance at the target (detail)"
+    ax.set_title(title, loc="left", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

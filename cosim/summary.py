@@ -1,0 +1,175 @@
+"""The figures of one run, computed after the loop from the arrays it filled.
+
+Definitions (also in the README):
+- energy: sum over the run of u_k^2 [A^2], Table I's E_loss / (Ts c);
+- error: reference minus true position; `rms_error_m` is the RMS of the measured error (reference
+  minus the noisy measurement, as the paper's Fig. 4(d)) over the last `rms_window` seconds, and
+  `rms_error_true_m` the same for the true position;
+- per move: the error at the requested arrival time (request + motion time), the settling time (from
+  the request until |true error| stays inside `settle_band`), and for the EOMPC controllers the motion
+  time they planned: the latest arrival t + N dt planned while the move was under way (N > N_min or
+  K* > 0), which is the requested time unless the request was too short and the move became
+  time-optimal.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MoveSummary:
+    request_time_s: float
+    target_m: float
+    motion_time_s: float  # requested
+    arrival_time_s: float  # requested: request + motion time
+    error_at_arrival_m: float | None  # None when the run ended before the arrival time
+    settling_time_s: float | None  # None when it never settled inside the band
+    planned_motion_time_s: float | None  # EOMPC controllers only
+    time_optimal: bool  # the requested time was too short: the controller moved as fast as it could
+
+
+@dataclass(frozen=True)
+class Timing:
+    median: float
+    p99: float
+    max: float
+
+    @staticmethod
+    def of(samples: np.ndarray) -> Timing:
+        if samples.size == 0:
+            return Timing(math.nan, math.nan, math.nan)
+        return Timing(float(np.median(samples)), float(np.percentile(samples, 99)), float(np.max(samples)))
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    scenario: str
+    controller: str
+    fmu: str
+    dt: float
+    steps: int
+    simulated_time_s: float
+    energy_A2: float
+    rms_error_m: float
+    rms_error_true_m: float
+    max_abs_current_A: float
+    moves: list[MoveSummary]
+    final_disturbance_estimate_A: float | None
+    final_disturbance_acting_A: float | None
+    controller_time_s: Timing
+    qps_per_step: float
+    max_qps_per_step: int
+    real_time_factor: float
+    wall_time_s: float
+    status: str = "ok"  # "ok" or "failed"
+    error: str | None = None
+    logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
+
+    def to_dict(self) -> dict:
+        return _clean(asdict(self))
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    def write_json(self, path: Path) -> None:
+        path.write_text(self.to_json() + "\n", encoding="utf-8")
+
+
+def _clean(value):
+    """JSON has no NaN: NaN and inf become None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def summarize(
+    *,
+    scenario: str,
+    controller: str,
+    fmu: str,
+    dt: float,
+    n_min: int,
+    moves: list,
+    arrays: dict[str, np.ndarray],
+    steps: int,
+    settle_band: float,
+    rms_window: float,
+    wall_time_s: float,
+    status: str = "ok",
+    error: str | None = None,
+    logs: dict[str, str | None] | None = None,
+) -> RunSummary:
+    """The summary of the first `steps` samples of a run (fewer than planned when it failed)."""
+    a = {k: v[:steps] for k, v in arrays.items()}
+    t, u = a["t"], a["current"]
+    err_true = a["position_ref"] - a["position_true"]
+    err_meas = a["position_ref"] - a["position_measured"]
+    window = t >= (t[-1] - rms_window + dt / 2) if steps else np.zeros(0, bool)
+    eompc = controller != "offset-free-mpc"
+
+    move_summaries = []
+    for i, move in enumerate(moves):
+        end = moves[i + 1].time if i + 1 < len(moves) else math.inf
+        inside = (t >= move.time - 1e-9) & (t < end - 1e-9)
+        arrival = move.time + move.motion_time
+        k_arr = int(round(arrival / dt))
+        at_arrival = float(err_true[k_arr]) if k_arr < steps and arrival < end else None
+        settled = None
+        idx = np.flatnonzero(inside)
+        if idx.size:
+            outside = np.flatnonzero(np.abs(err_true[idx]) > settle_band)
+            if outside.size == 0:
+                settled = 0.0
+            elif outside[-1] + 1 < idx.size:
+                settled = float(t[idx[outside[-1] + 1]] - move.time)
+        planned, time_optimal = None, False
+        if eompc and idx.size:
+            n, k_star = a["horizon"][idx], a["k_star"][idx]
+            moving = (n > n_min) | (k_star > 0)
+            if moving.any():
+                planned = float(np.max(t[idx][moving] + n[moving] * dt) - move.time)
+            time_optimal = bool(np.any(n > np.maximum(k_star, n_min)))
+        move_summaries.append(
+            MoveSummary(move.time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal)
+        )
+
+    d_hat = a["disturbance_estimate"]
+    d_act = a["disturbance_acting"]
+    sim = steps * dt
+    return RunSummary(
+        scenario=scenario,
+        controller=controller,
+        fmu=fmu,
+        dt=dt,
+        steps=steps,
+        simulated_time_s=sim,
+        energy_A2=float(np.sum(u * u)),
+        rms_error_m=_rms(err_meas[window]),
+        rms_error_true_m=_rms(err_true[window]),
+        max_abs_current_A=float(np.max(np.abs(u))) if steps else math.nan,
+        moves=move_summaries,
+        final_disturbance_estimate_A=float(d_hat[-1]) if steps else None,
+        final_disturbance_acting_A=float(d_act[-1]) if steps else None,
+        controller_time_s=Timing.of(a["controller_time_s"]),
+        qps_per_step=float(np.mean(a["qps"])) if steps else math.nan,
+        max_qps_per_step=int(np.max(a["qps"])) if steps else 0,
+        real_time_factor=sim / wall_time_s if wall_time_s > 0 else math.inf,
+        wall_time_s=wall_time_s,
+        status=status,
+        error=error,
+        logs=logs or {"rrd": None, "mcap": None, "summary": None},
+    )
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan

@@ -1,0 +1,109 @@
+"""The command line on real runs: the real FMU, the real controllers, real log files."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from cosim.cli import cli
+
+RUN_KEYS = {
+    "scenario", "controller", "energy_A2", "rms_error_m", "max_abs_current_A", "moves",
+    "final_disturbance_estimate_A", "controller_time_s", "real_time_factor", "logs",
+}
+
+
+@pytest.fixture
+def runner():
+    return CliRunner()
+
+
+def invoke(runner, *args):
+    return runner.invoke(cli, list(args), catch_exceptions=False)
+
+
+def test_run_json_is_one_object_with_the_promised_keys(runner, tmp_path):
+    result = invoke(runner, "run", "--json", "--out", str(tmp_path / "r"))
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)  # nothing else on stdout
+    assert RUN_KEYS <= summary.keys()
+    assert (summary["scenario"], summary["controller"]) == ("motor", "offset-free-eompc")
+    assert {"error_at_arrival_m", "settling_time_s"} <= summary["moves"][0].keys()
+    assert {"median", "p99", "max"} <= summary["controller_time_s"].keys()
+    for kind in ("rrd", "mcap", "summary"):
+        assert summary["logs"][kind].startswith(str(tmp_path / "r"))
+    assert json.loads((tmp_path / "r.json").read_text())["energy_A2"] == summary["energy_A2"]
+
+
+def test_run_prints_a_readable_table(runner):
+    result = invoke(runner, "run", "paper", "--controller", "eompc", "--no-logs")
+    assert result.exit_code == 0, result.stderr
+    for text in ("paper / eompc", "energy sum u^2", "error at requested arrival", "settling time",
+                 "real-time factor", "controller step median / p99 / max"):
+        assert text in result.stdout
+
+
+def test_no_logs_writes_nothing(runner, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = invoke(runner, "run", "--no-logs", "--json")
+    assert result.exit_code == 0
+    assert json.loads(result.stdout)["logs"] == {"rrd": None, "mcap": None, "summary": None}
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_too_short_a_motion_time_is_time_optimal_not_an_error(runner):
+    result = invoke(runner, "run", "--set", "moves.0.motion_time=0.1", "--no-logs", "--json")
+    assert result.exit_code == 0, result.stderr
+    move = json.loads(result.stdout)["moves"][0]
+    assert move["time_optimal"] is True
+    assert move["planned_motion_time_s"] > 0.1
+    assert json.loads(result.stdout)["max_abs_current_A"] == pytest.approx(3.0, abs=1e-6)
+
+
+def test_a_variable_the_fmu_does_not_have(runner):
+    result = invoke(runner, "run", "--set", "plant.variables.position=positon", "--no-logs")
+    assert result.exit_code == 2
+    assert result.stderr == (
+        "Error: linear_motor.fmu has no variable 'positon' for the position; close names: position "
+        "(outputs it has: position, velocity, disturbance, stuck)\n"
+    )
+
+
+def test_a_parameter_the_fmu_does_not_have(runner):
+    result = invoke(runner, "run", "--set", "plant.parameters.mas=5", "--no-logs")
+    assert result.exit_code == 2
+    assert result.stderr.startswith("Error: linear_motor.fmu has no parameter 'mas'; close names: mass")
+
+
+def test_build_and_inspect(runner, tmp_path):
+    result = invoke(runner, "build", "--out", str(tmp_path))
+    assert result.exit_code == 0, result.stderr
+    paths = result.stdout.split()
+    assert [p.rsplit("/", 1)[-1] for p in paths] == ["linear_motor.fmu", "linear_motor_fmi3.fmu"]
+    for path, version in zip(paths, ("2.0", "3.0")):
+        shown = invoke(runner, "inspect", path)
+        assert shown.exit_code == 0
+        assert f"FMI {version}, co-simulation" in shown.stdout
+        for name in ("u", "position", "velocity", "disturbance", "stuck", "mass", "friction_model"):
+            assert name in shown.stdout
+
+
+def test_compare_json_reproduces_table_one(runner, tmp_path):
+    result = invoke(runner, "compare", "--json", "--out", str(tmp_path))
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    runs = {r["controller"]: r for r in data["runs"]}
+    published = data["published"]
+    assert set(runs) == {"offset-free-eompc", "eompc", "offset-free-mpc"}
+    for kind, r in runs.items():
+        assert r["energy_A2"] == pytest.approx(published[kind]["energy_A2"], rel=0.15), kind
+    of, mpc, eo = runs["offset-free-eompc"], runs["offset-free-mpc"], runs["eompc"]
+    assert of["energy_A2"] <= 0.85 * mpc["energy_A2"]
+    assert of["rms_error_m"] <= 1.5e-6 and mpc["rms_error_m"] <= 1.5e-6  # equal accuracy: the noise level
+    assert 0.3e-3 <= eo["rms_error_m"] <= 3e-3  # of the order of 1 mm
+    assert of["final_disturbance_estimate_A"] == pytest.approx(0.369, abs=5e-3)
+    names = sorted(p.rsplit("/", 1)[-1] for p in data["figures"])
+    assert names == ["fig4-motion.png", "fig5-disturbance.png", "fig6-disturbance-detail.png"]
+    for path in data["figures"]:
+        with open(path, "rb") as f:
+            assert f.read(8) == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,111 @@
+"""A run that fails ends with a clear message and non-zero exit, its logs readable up to that step.
+
+The FMU is the real one. To make it fail mid-run, the controller is wrapped so that from t = 1 s it
+asks for a NaN current, which the FMU refuses with fmi2Error; a NaN output is injected into the
+buffer the real fmi2GetReal call fills; the interrupt is a real SIGINT to a `cosim run` process.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from cosim import fmu as fmu_mod
+from cosim import master, scenario
+from cosim.recorders import read_mcap, read_mcap_summary, read_rrd
+
+FAIL_AT = 100  # sample index: t = 1.0 s
+
+
+def check_logs_up_to(summary, samples):
+    rrd, mcap = read_rrd(summary.logs["rrd"]), read_mcap(summary.logs["mcap"])
+    assert mcap["t"].size == rrd["t"].size == samples
+    np.testing.assert_array_equal(rrd["position_true"], mcap["position_true"])
+    stored = read_mcap_summary(summary.logs["mcap"])
+    assert stored["status"] == "failed"
+    assert stored["error"] == summary.error
+    on_disk = json.loads(open(summary.logs["summary"]).read())
+    assert on_disk["status"] == "failed" and on_disk["steps"] == samples
+
+
+def test_fmu_error_mid_run(tmp_path, monkeypatch):
+    real = master.build_controller
+
+    def nan_after_one_second(s, kind=None):
+        controller = real(s, kind)
+        step = controller.step
+
+        def wrapped(y, ref):
+            result = step(y, ref)
+            if wrapped.k >= FAIL_AT:
+                result = replace(result, u=np.array([math.nan]))
+            wrapped.k += 1
+            return result
+
+        wrapped.k = 0
+        controller.step = wrapped
+        return controller
+
+    monkeypatch.setattr(master, "build_controller", nan_after_one_second)
+    with pytest.raises(master.RunFailed) as info:
+        master.run(scenario.load("motor"), out=tmp_path / "fmu-error")
+    message = str(info.value)
+    assert message.startswith("fmi2SetReal returned ERROR at t = 1 s")
+    assert "u" in message and "nan" in message.lower()
+    assert info.value.summary.steps == FAIL_AT
+    check_logs_up_to(info.value.summary, FAIL_AT)
+
+
+def test_nan_output(tmp_path, monkeypatch):
+    prepare = fmu_mod.Plant._prepare_hot_path
+
+    def poisoned(self):
+        prepare(self)
+        get, calls = self._get, [0]
+
+        def get_then_poison():
+            status = get()
+            calls[0] += 1
+            if calls[0] > FAIL_AT:
+                self._values[0] = math.nan
+            return status
+
+        self._get = get_then_poison
+
+    monkeypatch.setattr(fmu_mod.Plant, "_prepare_hot_path", poisoned)
+    with pytest.raises(master.RunFailed) as info:
+        master.run(scenario.load("motor"), out=tmp_path / "nan")
+    assert str(info.value) == "linear_motor.fmu: output 'position' is nan at t = 1 s"
+    check_logs_up_to(info.value.summary, FAIL_AT)
+
+
+def test_interrupt_keeps_the_logs(tmp_path):
+    stem = tmp_path / "interrupted"
+    env = dict(os.environ, COSIM_PROGRESS="0")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cosim", "run", "--set", "duration=3600.0", "--out", str(stem)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    deadline = time.monotonic() + 60
+    while not stem.with_suffix(".mcap").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)  # let it run a few simulated seconds
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    lines = err.strip().splitlines()
+    assert lines[0].startswith("Error: interrupted at t = ")
+    assert lines[1].startswith("Logs up to the failure: ")
+    assert "Traceback" not in err
+    t_stop = float(lines[0].removeprefix("Error: interrupted at t = ").removesuffix(" s"))
+    assert t_stop > 1.0
+    mcap, rrd = read_mcap(stem.with_suffix(".mcap")), read_rrd(stem.with_suffix(".rrd"))
+    assert mcap["t"].size == rrd["t"].size == round(t_stop / 0.01)
+    assert read_mcap_summary(stem.with_suffix(".mcap"))["error"] == lines[0].removeprefix("Error: ")

@@ -1,0 +1,101 @@
+"""Integration: the real FMU, the real controllers and QP solvers, real .rrd/.mcap files read back.
+
+Behaviour per ../shared/SPEC.md section 5 and issue 4, on the built-in `paper` and `motor` scenarios.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from cosim import master, scenario
+from cosim.recorders import read_mcap, read_mcap_summary, read_rrd
+
+KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
+PUBLISHED_ENERGY = {"offset-free-eompc": 122.52, "eompc": 139.04, "offset-free-mpc": 200.81}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Every built-in scenario with every controller, logs on."""
+    out = tmp_path_factory.mktemp("runs")
+    results = {}
+    for name in scenario.BUILTIN_SCENARIOS:
+        s = scenario.load(name)
+        for kind in KINDS:
+            results[name, kind] = master.run(s, kind=kind, out=out / f"{name}-{kind}")
+    return results
+
+
+@pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)
+def test_offset_free_eompc_arrives_on_time_at_the_noise_level(runs, name):
+    s = runs[name, "offset-free-eompc"].summary
+    move = s.moves[0]
+    assert abs(move.error_at_arrival_m) < 0.5e-3  # SPEC 5: well under 0.5 mm at t = 1.0 s
+    assert s.rms_error_m <= 1.5e-6  # issue 4: at most 1.5 um over the last 0.5 s
+    assert s.max_abs_current_A < 3.0 - 1e-3  # inside the bounds without touching them
+    assert move.planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
+    assert not move.time_optimal
+    assert move.settling_time_s is not None and move.settling_time_s < 0.6 + 0.3
+
+
+@pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)
+def test_eompc_keeps_an_offset_of_the_order_of_a_millimetre(runs, name):
+    s = runs[name, "eompc"].summary
+    assert 0.1e-3 < s.rms_error_m < 5e-3
+    assert s.max_abs_current_A <= 3.0 + 1e-9
+    assert s.moves[0].settling_time_s is None  # never inside 2 um
+
+
+@pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)
+def test_offset_free_mpc_saturates_and_spends_the_most(runs, name):
+    mpc = runs[name, "offset-free-mpc"].summary
+    eompc = runs[name, "offset-free-eompc"].summary
+    assert mpc.max_abs_current_A == pytest.approx(3.0, abs=1e-6)  # touches the bound, never beyond
+    assert mpc.rms_error_m <= 1.5e-6
+    assert mpc.energy_A2 > eompc.energy_A2
+
+
+def test_paper_scenario_reproduces_table_one(runs):
+    energies = {kind: runs["paper", kind].summary.energy_A2 for kind in KINDS}
+    for kind, published in PUBLISHED_ENERGY.items():
+        assert energies[kind] == pytest.approx(published, rel=0.15), kind
+    assert energies["offset-free-eompc"] <= 0.85 * energies["offset-free-mpc"]
+    # The disturbance estimate converges to d(0.2 m, +) = 0.369 A (Fig. 6).
+    for kind in ("offset-free-eompc", "offset-free-mpc"):
+        s = runs["paper", kind].summary
+        assert s.final_disturbance_acting_A == pytest.approx(0.369, abs=1e-3)
+        assert s.final_disturbance_estimate_A == pytest.approx(0.369, abs=5e-3)
+
+
+def test_bounds_are_never_violated(runs):
+    for result in runs.values():
+        a = result.arrays
+        assert np.all(np.abs(a["current"]) <= 3.0 + 1e-9)
+        assert np.all(np.abs(a["position_true"]) <= 0.25)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_logs_read_back_equal_each_other_and_the_summary(runs, kind):
+    result = runs["motor", kind]
+    s = result.summary
+    rrd, mcap = read_rrd(s.logs["rrd"]), read_mcap(s.logs["mcap"])
+    assert rrd["t"].size == mcap["t"].size == s.steps
+    for name, values in mcap.items():
+        np.testing.assert_array_equal(rrd[name], values, err_msg=name)
+    np.testing.assert_array_equal(mcap["current"], result.arrays["current"])
+    assert float(np.sum(mcap["current"] ** 2)) == pytest.approx(s.energy_A2, rel=1e-12)
+    assert float(np.max(np.abs(rrd["current"]))) == s.max_abs_current_A
+    window = mcap["t"] >= mcap["t"][-1] - 0.5 + s.dt / 2
+    err = mcap["position_ref"][window] - mcap["position_measured"][window]
+    assert math.sqrt(float(np.mean(err**2))) == pytest.approx(s.rms_error_m, rel=1e-12)
+    stored = read_mcap_summary(s.logs["mcap"])
+    assert stored is not None and stored["energy_A2"] == pytest.approx(s.energy_A2, rel=1e-12)
+
+
+def test_fmi3_plant_gives_the_same_run(runs):
+    s = scenario.load("motor", ["plant.fmi_version=3"])
+    fmi3 = master.run(s, logs=[])
+    fmi2 = runs["motor", "offset-free-eompc"]
+    np.testing.assert_array_equal(fmi3.arrays["position_true"], fmi2.arrays["position_true"])
+    assert fmi3.summary.energy_A2 == fmi2.summary.energy_A2
