@@ -1,0 +1,226 @@
+"""Build the plants' co-simulation FMUs (FMI 2.0 and FMI 3.0) with the system C compiler.
+
+Each archive holds the model description, the shared library and a self-contained ``sources/``
+folder (with ``buildDescription.xml`` for FMI 3.0) from which another tool can rebuild it. Nothing is
+written into the package folder, so a non-editable ``pip install .`` can build too.
+
+Example::
+
+    from models import ensure_fmu
+    path = ensure_fmu("linear_motor", fmi_version=3)   # builds once, then reuses the file
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+import shlex
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+
+from models import codegen
+from models.errors import BuildError
+
+PLANTS: tuple[str, ...] = ("linear_motor",)
+"""Names of the plants that can be built, each a folder of ``models/``."""
+
+FMI_VERSIONS: tuple[int, ...] = (2, 3)
+
+_PACKAGE = Path(__file__).resolve().parent
+_SHARED = _PACKAGE / "src"
+_HEADERS = _PACKAGE / "include"
+_SHARED_SOURCES = {2: ("instance.c", "fmi2Functions.c"), 3: ("instance.c", "fmi3Functions.c")}
+_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")
+_COMPILERS = ("cc", "gcc", "clang")
+
+
+def default_fmu_dir() -> Path:
+    """$COSIM_FMU_DIR, else $XDG_CACHE_HOME/offset-free-eompc/fmus, else ~/.cache/offset-free-eompc/fmus."""
+    if os.environ.get("COSIM_FMU_DIR"):
+        return Path(os.environ["COSIM_FMU_DIR"]).expanduser()
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache).expanduser() / "offset-free-eompc" / "fmus"
+
+
+def fmu_path(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path | None = None) -> Path:
+    """Where the FMU of `plant` lives: ``<plant>.fmu`` (FMI 2.0) or ``<plant>_fmi3.fmu`` (FMI 3.0)."""
+    _check_arguments(plant, fmi_version)
+    name = f"{plant}.fmu" if fmi_version == 2 else f"{plant}_fmi{fmi_version}.fmu"
+    return Path(out_dir if out_dir is not None else default_fmu_dir()) / name
+
+
+def source_files(plant: str = "linear_motor", fmi_version: int = 2) -> list[Path]:
+    """Every file the FMU is built from (an FMU older than any of them is rebuilt)."""
+    _check_arguments(plant, fmi_version)
+    plant_dir = _PACKAGE / plant
+    files = [p for p in sorted(plant_dir.iterdir()) if p.suffix in (".c", ".h", ".csv") or p.name.endswith(f".fmi{fmi_version}.xml")]
+    shared = [*_SHARED_SOURCES[fmi_version], "instance.h", "model.h"]
+    files += [_SHARED / name for name in shared] + sorted((_HEADERS / f"fmi{fmi_version}").glob("*.h"))
+    return files + [_PACKAGE / "build.py", _PACKAGE / "codegen.py"]
+
+
+def ensure_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path | None = None) -> Path:
+    """Return the FMU, building it first when it is missing or older than any of its sources."""
+    target = fmu_path(plant, fmi_version, out_dir)
+    if target.is_file():
+        newest = max(p.stat().st_mtime for p in source_files(plant, fmi_version))
+        if target.stat().st_mtime >= newest:
+            return target
+    return build_fmu(plant, fmi_version, out_dir)
+
+
+def build_all(out_dir: Path | None = None) -> list[Path]:
+    """Build every plant for every FMI version; return the FMU paths."""
+    return [build_fmu(plant, version, out_dir) for plant in PLANTS for version in FMI_VERSIONS]
+
+
+def build_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path | None = None) -> Path:
+    """Compile `plant` into an FMI `fmi_version` co-simulation FMU and return its path.
+
+    The archive is written to a temporary file next to the target and renamed, so that no process
+    ever sees half an FMU. Raises BuildError (one line) when there is no C compiler or the sources
+    do not compile.
+    """
+    target = fmu_path(plant, fmi_version, out_dir)
+    compiler = find_compiler()
+    platform_dir, suffix = _platform(fmi_version)
+    description = _description(plant, fmi_version)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"{plant}_fmi{fmi_version}_") as work:
+        root = Path(work)
+        sources = root / "sources"
+        c_files = stage_sources(plant, fmi_version, sources)
+        library = root / "binaries" / platform_dir / f"{description.model_identifier}{suffix}"
+        library.parent.mkdir(parents=True)
+        _compile(compiler, sources, c_files, library, f"{plant} (FMI {fmi_version}.0)")
+        model_description = (_PACKAGE / plant / f"modelDescription.fmi{fmi_version}.xml").read_text()
+        if fmi_version == 2:
+            model_description = _with_source_files(model_description, c_files)
+        else:
+            (sources / "buildDescription.xml").write_text(_build_description(description.model_identifier, c_files))
+        (root / "modelDescription.xml").write_text(model_description)
+        _zip_atomically(root, target)
+    return target
+
+
+def find_compiler() -> list[str]:
+    """The C compiler command: $CC if set, else the first of cc, gcc, clang on PATH."""
+    candidates = []
+    if os.environ.get("CC"):
+        candidates.append(shlex.split(os.environ["CC"]))
+    candidates += [[name] for name in _COMPILERS]
+    for command in candidates:
+        if command and shutil.which(command[0]):
+            return command
+    raise BuildError(
+        "no C compiler found (looked for $CC, cc, gcc, clang): install one, e.g. 'apt-get install gcc'"
+        " (Debian/Ubuntu) or 'xcode-select --install' (macOS), or set CC"
+    )
+
+
+def stage_sources(plant: str, fmi_version: int, dest: Path) -> list[str]:
+    """Copy the plant, the shared FMI glue and the FMI headers into `dest` (one flat folder) and write
+    the generated headers there; return the names of the C files to compile."""
+    _check_arguments(plant, fmi_version)
+    dest.mkdir(parents=True, exist_ok=True)
+    plant_dir = _PACKAGE / plant
+    for path in source_files(plant, fmi_version):
+        if path.suffix in (".c", ".h", ".csv"):
+            shutil.copy2(path, dest / path.name)
+    description = _description(plant, fmi_version)
+    (dest / "model_variables.h").write_text(
+        codegen.variables_header(description, f"{plant}/modelDescription.fmi{fmi_version}.xml")
+    )
+    for table in sorted(plant_dir.glob("*.csv")):
+        positions, values = codegen.read_table(table)
+        header = codegen.table_header(positions, values, table.stem.upper(), f"{plant}/{table.name}")
+        (dest / f"{table.stem}_table.h").write_text(header)
+    plant_c = sorted(p.name for p in plant_dir.glob("*.c"))
+    return plant_c + list(_SHARED_SOURCES[fmi_version])
+
+
+def _check_arguments(plant: str, fmi_version: int) -> None:
+    if plant not in PLANTS:
+        raise ValueError(f"plant: expected one of {PLANTS} but found {plant!r}")
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version: expected one of {FMI_VERSIONS} but found {fmi_version!r}")
+
+
+def _platform(fmi_version: int) -> tuple[str, str]:
+    system, machine = platform.system(), platform.machine().lower()
+    machine = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    if system == "Linux" and machine == "x86_64":
+        return ("linux64" if fmi_version == 2 else "x86_64-linux"), ".so"
+    if system == "Linux" and machine == "aarch64" and fmi_version == 3:
+        return "aarch64-linux", ".so"
+    if system == "Darwin":
+        return ("darwin64" if fmi_version == 2 else f"{machine}-darwin"), ".dylib"
+    raise BuildError(f"building FMI {fmi_version}.0 binaries on {system} {machine} is not supported (Linux x86_64 or macOS)")
+
+
+def _description(plant: str, fmi_version: int) -> codegen.Description:
+    """The model description of `fmi_version`, checked against the other versions' descriptions."""
+    descriptions = {v: codegen.read_description(_PACKAGE / plant / f"modelDescription.fmi{v}.xml") for v in FMI_VERSIONS}
+    for version, description in descriptions.items():
+        if description.fmi_version != version:
+            raise BuildError(f"{plant}/modelDescription.fmi{version}.xml: fmiVersion expected {version}.0 but found {description.fmi_version}")
+    first, *others = descriptions.values()
+    for other in others:
+        codegen.compare_descriptions(first, other)
+    return descriptions[fmi_version]
+
+
+def _compile(compiler: list[str], sources: Path, c_files: list[str], library: Path, what: str) -> None:
+    command = [*compiler, *_CFLAGS, "-shared", "-I", str(sources), *(str(sources / f) for f in c_files), "-o", str(library), "-lm"]
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    except OSError as error:
+        raise BuildError(f"compiling {what} failed: cannot run {compiler[0]}: {error}") from None
+    if result.returncode != 0:
+        lines = [line.strip() for line in result.stderr.splitlines() if line.strip()]
+        errors = [line for line in lines if "error" in line.lower()] or lines[-3:] or [f"exit status {result.returncode}"]
+        raise BuildError(f"compiling {what} with {compiler[0]} failed: " + " | ".join(errors[:3]))
+
+
+def _with_source_files(xml: str, c_files: list[str]) -> str:
+    """Insert the FMI 2.0 <SourceFiles> list into the CoSimulation element."""
+    files = "".join(f'\n      <File name="{name}"/>' for name in c_files)
+    replacement = f"\\1>\n    <SourceFiles>{files}\n    </SourceFiles>\n  </CoSimulation>"
+    xml, count = re.subn(r"(<CoSimulation\b[^>]*?)\s*/>", replacement, xml, count=1)
+    if count != 1:
+        raise BuildError("modelDescription.fmi2.xml: expected an empty <CoSimulation .../> element to add SourceFiles to")
+    return xml
+
+
+def _build_description(model_identifier: str, c_files: list[str]) -> str:
+    files = "".join(f'\n      <SourceFile name="{name}"/>' for name in c_files)
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<fmiBuildDescription fmiVersion="3.0">\n'
+        f'  <BuildConfiguration modelIdentifier="{model_identifier}">\n'
+        f'    <SourceFileSet language="C99">{files}\n'
+        '      <IncludeDirectory name="."/>\n'
+        "    </SourceFileSet>\n"
+        '    <Library name="m" external="true" description="C math library"/>\n'
+        "  </BuildConfiguration>\n"
+        "</fmiBuildDescription>\n"
+    )
+
+
+def _zip_atomically(root: Path, target: Path) -> None:
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(handle)
+    try:
+        with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    archive.write(path, path.relative_to(root).as_posix())
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,66 @@
+/* Linear motor: the model_* functions that the shared FMI glue calls (see ../src/model.h). */
+#include <math.h>
+#include <stdio.h>
+
+#include "model.h"
+
+static MotorParameters parameters(const ModelData *m) {
+    MotorParameters p = {
+        .mass = m->mass,
+        .damping = m->damping,
+        .force_constant = m->force_constant,
+        .coulomb_current = m->coulomb_current,
+        .static_current = m->static_current,
+        .cogging_scale = m->cogging_scale,
+        .cogging_period = m->cogging_period,
+        .direction_threshold = m->direction_threshold,
+        .friction_model = m->friction_model,
+    };
+    return p;
+}
+
+int model_check(const ModelData *m, char message[MODEL_MESSAGE_SIZE]) {
+    if (m->friction_model == FRICTION_PHYSICAL && m->static_current < m->coulomb_current) {
+        snprintf(message, MODEL_MESSAGE_SIZE,
+                 "static_current = %.17g must be >= coulomb_current = %.17g for friction_model 'physical'",
+                 m->static_current, m->coulomb_current);
+        return 1;
+    }
+    return 0;
+}
+
+void model_initialize(ModelData *m) {
+    m->state.x = m->initial_position;
+    m->state.v = 0.0;
+    m->state.dir = 1;
+}
+
+void model_update_outputs(ModelData *m) {
+    const MotorParameters p = parameters(m);
+    m->position = m->state.x;
+    m->velocity = m->state.v;
+    m->cogging = motor_cogging(&p, m->state.x);
+    m->disturbance = motor_disturbance(&p, &m->state, m->u, &m->stuck);
+}
+
+int model_do_step(ModelData *m, double h, char message[MODEL_MESSAGE_SIZE]) {
+    const MotorParameters p = parameters(m);
+    /* n equal internal steps of at most internal_step that end exactly at h */
+    double n = ceil(h / m->internal_step * (1.0 - 1e-12));
+    if (n < 1.0) n = 1.0;
+    if (n > 1e9) {
+        snprintf(message, MODEL_MESSAGE_SIZE,
+                 "communicationStepSize = %.17g needs %.3g internal steps of internal_step = %.17g (limit 1e9)",
+                 h, n, m->internal_step);
+        return 1;
+    }
+    const double dt = h / n;
+    MotorState s = m->state;
+    for (long i = 0; i < (long)n; i++) s = motor_advance(&p, s, m->u, dt);
+    if (!isfinite(s.x) || !isfinite(s.v)) {
+        snprintf(message, MODEL_MESSAGE_SIZE, "the state became non-finite (position = %g, velocity = %g)", s.x, s.v);
+        return 1;
+    }
+    m->state = s;
+    return 0;
+}

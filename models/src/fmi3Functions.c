@@ -1,0 +1,432 @@
+/* FMI 3.0 co-simulation interface, shared by every plant: translates the FMI 3.0 calls into instance.c. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+#include "instance.h"
+
+typedef struct {
+    fmi3LogMessageCallback log_message;
+    fmi3InstanceEnvironment environment;
+} Fmi3Sink;
+
+typedef struct {
+    Instance *inst;
+    Fmi3Sink sink;
+} Fmi3Instance;
+
+static void fmi3_sink(void *environment, const char *name, Status status, const char *category, const char *message) {
+    (void)name;
+    const Fmi3Sink *sink = environment;
+    if (sink && sink->log_message) sink->log_message(sink->environment, (fmi3Status)status, category, message);
+}
+
+#define INSTANCE(c) (((Fmi3Instance *)(c))->inst)
+#define CHECK(c) do { if (!(c)) return fmi3Error; } while (0)
+#define NOT_SUPPORTED(c, name) do { CHECK(c); return (fmi3Status)instance_not_supported(INSTANCE(c), name); } while (0)
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    (void)nCategories;
+    (void)categories;
+    CHECK(c);
+    return (fmi3Status)instance_set_debug_logging(INSTANCE(c), loggingOn);
+}
+
+static fmi3Instance refuse_interface(const char *function, fmi3String name, fmi3InstanceEnvironment environment,
+                                     fmi3LogMessageCallback log_message) {
+    Fmi3Sink sink = {log_message, environment};
+    char message[160];
+    strcpy(message, function);
+    strcat(message, ": this FMU supports co-simulation only");
+    fmi3_sink(&sink, name, STATUS_ERROR, "logStatusError", message);
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    return refuse_interface("fmi3InstantiateModelExchange", instanceName, instanceEnvironment, logMessage);
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    (void)resourcePath; (void)visible; (void)eventModeUsed; (void)earlyReturnAllowed;
+    (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    Fmi3Instance *c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->sink.log_message = logMessage;
+    c->sink.environment = instanceEnvironment;
+    c->inst = instance_new("fmi3InstantiateCoSimulation", instanceName, instantiationToken, fmi3_sink, &c->sink,
+                           loggingOn);
+    if (!c->inst) {
+        free(c);
+        return NULL;
+    }
+    return c;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    return refuse_interface("fmi3InstantiateScheduledExecution", instanceName, instanceEnvironment, logMessage);
+}
+
+void fmi3FreeInstance(fmi3Instance c) {
+    if (!c) return;
+    instance_free(INSTANCE(c));
+    free(c);
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    CHECK(c);
+    return (fmi3Status)instance_enter_initialization(INSTANCE(c), "fmi3EnterInitializationMode", startTime);
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    CHECK(c);
+    return (fmi3Status)instance_exit_initialization(INSTANCE(c), "fmi3ExitInitializationMode");
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance c) { NOT_SUPPORTED(c, "fmi3EnterEventMode"); }
+
+fmi3Status fmi3Terminate(fmi3Instance c) {
+    CHECK(c);
+    return (fmi3Status)instance_terminate(INSTANCE(c), "fmi3Terminate");
+}
+
+fmi3Status fmi3Reset(fmi3Instance c) {
+    CHECK(c);
+    return (fmi3Status)instance_reset(INSTANCE(c));
+}
+
+/* get and set: one loop for every supported type */
+#define GET(c, name, type, vr, nvr, values, nValues, cast)                                                     \
+    do {                                                                                                        \
+        CHECK(c);                                                                                               \
+        Instance *inst = INSTANCE(c);                                                                           \
+        Status status = instance_check_count(inst, name, nvr, nValues);                                         \
+        if (status == STATUS_OK && nvr && (!vr || !values))                                                     \
+            return (fmi3Status)instance_not_supported(inst, name " with NULL arrays");                          \
+        if (status == STATUS_OK) status = instance_prepare_get(inst, name);                                     \
+        for (size_t i = 0; i < nvr && status == STATUS_OK; i++) {                                               \
+            double v = 0.0;                                                                                     \
+            status = instance_get(inst, name, vr[i], type, &v);                                                 \
+            if (status == STATUS_OK) values[i] = (cast)v;                                                       \
+        }                                                                                                       \
+        return (fmi3Status)status;                                                                              \
+    } while (0)
+
+#define SET(c, name, type, vr, nvr, values, nValues, expr)                                                     \
+    do {                                                                                                        \
+        CHECK(c);                                                                                               \
+        Instance *inst = INSTANCE(c);                                                                           \
+        Status status = instance_check_count(inst, name, nvr, nValues);                                         \
+        if (status == STATUS_OK && nvr && (!vr || !values))                                                     \
+            return (fmi3Status)instance_not_supported(inst, name " with NULL arrays");                          \
+        for (size_t i = 0; i < nvr && status == STATUS_OK; i++)                                                 \
+            status = instance_set(inst, name, vr[i], type, expr);                                               \
+        return (fmi3Status)status;                                                                              \
+    } while (0)
+
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
+                          size_t nValues) {
+    GET(c, "fmi3GetFloat64", TYPE_REAL, vr, nvr, values, nValues, fmi3Float64);
+}
+
+fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int64 values[],
+                        size_t nValues) {
+    GET(c, "fmi3GetInt64", TYPE_INTEGER, vr, nvr, values, nValues, fmi3Int64);
+}
+
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
+                          size_t nValues) {
+    GET(c, "fmi3GetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, fmi3Boolean);
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
+                          size_t nValues) {
+    SET(c, "fmi3SetFloat64", TYPE_REAL, vr, nvr, values, nValues, values[i]);
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int64 values[],
+                        size_t nValues) {
+    SET(c, "fmi3SetInt64", TYPE_INTEGER, vr, nvr, values, nValues, (double)values[i]);
+}
+
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
+                          size_t nValues) {
+    SET(c, "fmi3SetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, values[i] ? 1.0 : 0.0);
+}
+
+/* types this FMU has no variables of */
+#define NO_SUCH_TYPE(c, name, nvr) do { if ((nvr) == 0) { CHECK(c); return fmi3OK; } \
+    NOT_SUPPORTED(c, name " (this FMU has no variables of this type)"); } while (0)
+
+#define GETTER(T, Type)                                                                                         \
+    fmi3Status fmi3Get##Type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, T values[],            \
+                             size_t nValues) {                                                                  \
+        (void)vr; (void)values; (void)nValues;                                                                  \
+        NO_SUCH_TYPE(c, "fmi3Get" #Type, nvr);                                                                  \
+    }                                                                                                           \
+    fmi3Status fmi3Set##Type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const T values[],      \
+                             size_t nValues) {                                                                  \
+        (void)vr; (void)values; (void)nValues;                                                                  \
+        NO_SUCH_TYPE(c, "fmi3Set" #Type, nvr);                                                                  \
+    }
+
+GETTER(fmi3Float32, Float32)
+GETTER(fmi3Int8, Int8)
+GETTER(fmi3UInt8, UInt8)
+GETTER(fmi3Int16, Int16)
+GETTER(fmi3UInt16, UInt16)
+GETTER(fmi3Int32, Int32)
+GETTER(fmi3UInt32, UInt32)
+GETTER(fmi3UInt64, UInt64)
+GETTER(fmi3String, String)
+
+fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
+                         fmi3Binary values[], size_t nValues) {
+    (void)vr; (void)valueSizes; (void)values; (void)nValues;
+    NO_SUCH_TYPE(c, "fmi3GetBinary", nvr);
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
+                         const fmi3Binary values[], size_t nValues) {
+    (void)vr; (void)valueSizes; (void)values; (void)nValues;
+    NO_SUCH_TYPE(c, "fmi3SetBinary", nvr);
+}
+
+fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
+    (void)vr; (void)values;
+    NO_SUCH_TYPE(c, "fmi3GetClock", nvr);
+}
+
+fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
+    (void)vr; (void)values;
+    NO_SUCH_TYPE(c, "fmi3SetClock", nvr);
+}
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference; (void)nDependencies;
+    NOT_SUPPORTED(c, "fmi3GetNumberOfVariableDependencies");
+}
+
+fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
+    (void)dependencyKinds; (void)nDependencies;
+    NOT_SUPPORTED(c, "fmi3GetVariableDependencies");
+}
+
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
+    CHECK(c);
+    return (fmi3Status)instance_get_state(INSTANCE(c), "fmi3GetFMUState", FMUState);
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
+    CHECK(c);
+    return (fmi3Status)instance_set_state(INSTANCE(c), "fmi3SetFMUState", FMUState);
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
+    CHECK(c);
+    return (fmi3Status)instance_free_state(INSTANCE(c), "fmi3FreeFMUState", FMUState);
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
+    (void)FMUState;
+    CHECK(c);
+    CHECK(size);
+    *size = instance_serialized_size();
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
+    CHECK(c);
+    return (fmi3Status)instance_serialize(INSTANCE(c), "fmi3SerializeFMUState", FMUState, serializedState, size);
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState) {
+    CHECK(c);
+    return (fmi3Status)instance_deserialize(INSTANCE(c), "fmi3DeserializeFMUState", serializedState, size, FMUState);
+}
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    NOT_SUPPORTED(c, "fmi3GetDirectionalDerivative");
+}
+
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
+    (void)nSensitivity;
+    NOT_SUPPORTED(c, "fmi3GetAdjointDerivative");
+}
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) { NOT_SUPPORTED(c, "fmi3EnterConfigurationMode"); }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) { NOT_SUPPORTED(c, "fmi3ExitConfigurationMode"); }
+
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
+    (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
+    NOT_SUPPORTED(c, "fmi3GetIntervalDecimal");
+}
+
+fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
+                                   fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
+    NOT_SUPPORTED(c, "fmi3GetIntervalFraction");
+}
+
+fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
+    (void)vr; (void)nvr; (void)shifts;
+    NOT_SUPPORTED(c, "fmi3GetShiftDecimal");
+}
+
+fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
+                                fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    NOT_SUPPORTED(c, "fmi3GetShiftFraction");
+}
+
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                  const fmi3Float64 intervals[]) {
+    (void)vr; (void)nvr; (void)intervals;
+    NOT_SUPPORTED(c, "fmi3SetIntervalDecimal");
+}
+
+fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    NOT_SUPPORTED(c, "fmi3SetIntervalFraction");
+}
+
+fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[]) {
+    (void)vr; (void)nvr; (void)shifts;
+    NOT_SUPPORTED(c, "fmi3SetShiftDecimal");
+}
+
+fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)nvr; (void)counters; (void)resolutions;
+    NOT_SUPPORTED(c, "fmi3SetShiftFraction");
+}
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { NOT_SUPPORTED(c, "fmi3EvaluateDiscreteStates"); }
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
+    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
+    NOT_SUPPORTED(c, "fmi3UpdateDiscreteStates");
+}
+
+/* Model exchange: not supported */
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { NOT_SUPPORTED(c, "fmi3EnterContinuousTimeMode"); }
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
+    NOT_SUPPORTED(c, "fmi3CompletedIntegratorStep");
+}
+
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
+    (void)time;
+    NOT_SUPPORTED(c, "fmi3SetTime");
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    NOT_SUPPORTED(c, "fmi3SetContinuousStates");
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates) {
+    (void)derivatives; (void)nContinuousStates;
+    NOT_SUPPORTED(c, "fmi3GetContinuousStateDerivatives");
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    (void)eventIndicators; (void)nEventIndicators;
+    NOT_SUPPORTED(c, "fmi3GetEventIndicators");
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates; (void)nContinuousStates;
+    NOT_SUPPORTED(c, "fmi3GetContinuousStates");
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
+    (void)nominals; (void)nContinuousStates;
+    NOT_SUPPORTED(c, "fmi3GetNominalsOfContinuousStates");
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
+    CHECK(c);
+    CHECK(nEventIndicators);
+    *nEventIndicators = 0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates) {
+    CHECK(c);
+    CHECK(nContinuousStates);
+    *nContinuousStates = 0;
+    return fmi3OK;
+}
+
+/* Co-simulation */
+fmi3Status fmi3EnterStepMode(fmi3Instance c) { NOT_SUPPORTED(c, "fmi3EnterStepMode (the FMU has no event mode)"); }
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
+    (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+    NOT_SUPPORTED(c, "fmi3GetOutputDerivatives");
+}
+
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
+                      fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    CHECK(c);
+    const Status status = instance_do_step(INSTANCE(c), "fmi3DoStep", currentCommunicationPoint,
+                                           communicationStepSize);
+    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (earlyReturn) *earlyReturn = fmi3False;
+    if (lastSuccessfulTime) *lastSuccessfulTime = INSTANCE(c)->now.time;
+    return (fmi3Status)status;
+}
+
+/* Scheduled execution: not supported */
+fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
+    (void)clockReference; (void)activationTime;
+    NOT_SUPPORTED(c, "fmi3ActivateModelPartition");
+}
