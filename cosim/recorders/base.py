@@ -1,0 +1,142 @@
+"""The recorder interface and the sample buffer that both recorders share.
+
+A recorder receives one `Signals` per control sample and writes it to a log file. To stay cheap in
+the stepping loop it only copies the numbers into preallocated arrays; every `FLUSH_PERIOD_S`
+simulated seconds the batch is encoded and written at once, and the file is flushed, so that a
+process that dies loses at most one batch.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from cosim.signals import SCALAR_FIELDS, RunInfo, Signals
+
+# Simulated seconds between two writes of the buffered samples (and flushes of the file).
+FLUSH_PERIOD_S = 0.5
+
+
+class RecorderError(RuntimeError):
+    """A recorder was used wrongly (after close, with an unknown kind, with a bad sample)."""
+
+
+@runtime_checkable
+class Recorder(Protocol):
+    """Receives every control sample of one run and writes it to a log."""
+
+    def sample(self, t: float, s: Signals) -> None:
+        """Record the sample taken at simulated time `t` (s)."""
+
+    def close(self, summary: dict | None = None, error: str | None = None) -> None:
+        """Write what is buffered, the run summary and the error of a failed run; idempotent."""
+
+
+@dataclass(frozen=True, slots=True)
+class Batch:
+    """Views on the buffered samples of one batch; valid until the buffer is appended to again."""
+
+    scalars: np.ndarray  # (len(SCALAR_FIELDS), n), rows in SCALAR_FIELDS order, row 0 is t
+    time_ns: np.ndarray  # (n,) int64, t rounded to the nanosecond
+    plan_position: np.ndarray  # (n, n_max + 1)
+    plan_current: np.ndarray  # (n, n_max)
+    status: list[str]
+
+    def __len__(self) -> int:
+        return self.time_ns.shape[0]
+
+    def field(self, name: str) -> np.ndarray:
+        """The values of one of `SCALAR_FIELDS` (or the derived `error`, `error_measured`)."""
+        if name == "error":
+            return self.field("position_ref") - self.field("position_true")
+        if name == "error_measured":
+            return self.field("position_ref") - self.field("position_measured")
+        return self.scalars[FIELD_INDEX[name]]
+
+
+FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(SCALAR_FIELDS)}
+_GET_FIELDS = operator.attrgetter(*SCALAR_FIELDS[1:])
+
+
+def time_to_ns(t: np.ndarray) -> np.ndarray:
+    """Simulated seconds to integer nanoseconds, rounded (not truncated)."""
+    return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+class SampleBuffer:
+    """Preallocated storage for the samples of one batch."""
+
+    def __init__(self, info: RunInfo, period_s: float = FLUSH_PERIOD_S) -> None:
+        if not (info.dt > 0 and math.isfinite(info.dt)):
+            raise RecorderError(f"RunInfo.dt: expected a positive sample time but found {info.dt!r}")
+        if info.n_max < 0:
+            raise RecorderError(f"RunInfo.n_max: expected a horizon >= 0 but found {info.n_max!r}")
+        self.capacity = max(1, round(period_s / info.dt))
+        self._scalars = np.empty((len(SCALAR_FIELDS), self.capacity))
+        self._plan_position = np.full((self.capacity, info.n_max + 1), np.nan)
+        self._plan_current = np.full((self.capacity, info.n_max), np.nan)
+        self._status: list[str] = []
+        self.count = 0
+        self.last_t = -math.inf
+
+    def append(self, t: float, s: Signals) -> bool:
+        """Copy one sample in; True when the buffer is full and must be taken."""
+        if not t > self.last_t:  # also rejects NaN
+            raise RecorderError(f"sample time: expected a time after {self.last_t!r} s but found {t!r}")
+        i = self.count
+        self._scalars[0, i] = t
+        self._scalars[1:, i] = _GET_FIELDS(s)
+        _copy_plan(self._plan_position[i], s.plan_position)
+        _copy_plan(self._plan_current[i], s.plan_current)
+        self._status.append(s.status)
+        self.last_t = t
+        self.count = i + 1
+        return self.count == self.capacity
+
+    def take(self) -> Batch | None:
+        """The buffered samples (None if there are none); the buffer starts over."""
+        n = self.count
+        if n == 0:
+            return None
+        scalars = self._scalars[:, :n]
+        batch = Batch(
+            scalars=scalars,
+            time_ns=time_to_ns(scalars[0]),
+            plan_position=self._plan_position[:n],
+            plan_current=self._plan_current[:n],
+            status=self._status,
+        )
+        self._status = []
+        self.count = 0
+        return batch
+
+
+def _copy_plan(row: np.ndarray, plan: np.ndarray) -> None:
+    n = len(plan)
+    if n == row.shape[0]:
+        row[:] = plan
+    else:  # a controller without a plan, or a shorter one: NaN where absent
+        m = min(n, row.shape[0])
+        row[:m] = plan[:m]
+        row[m:] = np.nan
+
+
+def json_safe(value: object) -> object:
+    """A copy of `value` that `json.dumps` writes as strict JSON: NaN and inf become null."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        return json_safe(value.item())
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    return str(value)

@@ -1,0 +1,262 @@
+"""The Rerun recorder: one .rrd file per run, with its default blueprint stored in the file.
+
+Entities (timeline `sim_time`, simulated seconds):
+- `motion_time/remaining`: the motion time T still to go (Fig. 4a)
+- `position/reference`, `position/measured`, `position/true` (Fig. 4b); `velocity`
+- `current/applied`, `current/min`, `current/max`, `current/target` (u_ref) (Fig. 4c)
+- `error/true` = reference - true position, `error/measured` = reference - measurement (Fig. 4d)
+- `disturbance/acting`, `disturbance/estimate` (Fig. 5 and 6)
+- `horizon/N`, `horizon/K_star`; `solver/solve_time_s`, `solver/qps`, `solver/iterations`,
+  `solver/status` (text, when it changes)
+- `plan/position`, `plan/current`: the controller's plan at each step, as bar charts over the time
+  ahead k * dt
+- `run/scenario`, `run/summary` (static documents), `run/events` (the error of a failed run)
+
+Scalars are written as Arrow columns in one record batch per `FLUSH_PERIOD_S` (a few Rust calls per
+batch instead of one per sample and signal), so recording costs a few microseconds per sample.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.chunk import Chunk
+
+from cosim.recorders.base import FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, json_safe
+from cosim.signals import RunInfo, Signals
+
+TIMELINE = "sim_time"
+APPLICATION_ID = "cosim"
+
+_GREY = (150, 150, 150)
+_BLUE = (31, 119, 180)
+_ORANGE = (255, 127, 14)
+_GREEN = (44, 160, 44)
+_RED = (214, 39, 40)
+_PURPLE = (148, 103, 189)
+
+# (field of Signals or derived, entity path, series name, colour)
+SERIES: tuple[tuple[str, str, str, tuple[int, int, int]], ...] = (
+    ("motion_time_remaining", "motion_time/remaining", "motion time remaining T (s)", _BLUE),
+    ("position_ref", "position/reference", "reference y_ref (m)", _GREY),
+    ("position_measured", "position/measured", "measured y (m)", _ORANGE),
+    ("position_true", "position/true", "true position (m)", _BLUE),
+    ("velocity", "velocity", "velocity (m/s)", _BLUE),
+    ("current", "current/applied", "applied current u (A)", _BLUE),
+    ("current_min", "current/min", "u_min (A)", _RED),
+    ("current_max", "current/max", "u_max (A)", _RED),
+    ("current_target", "current/target", "target u_ref (A)", _GREEN),
+    ("error", "error/true", "y_ref - true position (m)", _BLUE),
+    ("error_measured", "error/measured", "y_ref - measured (m)", _ORANGE),
+    ("disturbance_acting", "disturbance/acting", "acting disturbance d (A)", _RED),
+    ("disturbance_estimate", "disturbance/estimate", "estimated disturbance d^ (A)", _BLUE),
+    ("horizon", "horizon/N", "horizon N", _BLUE),
+    ("k_star", "horizon/K_star", "K* (samples to arrival)", _ORANGE),
+    ("solve_time_s", "solver/solve_time_s", "controller time (s)", _BLUE),
+    ("qps", "solver/qps", "QPs per step", _ORANGE),
+    ("iterations", "solver/iterations", "solver iterations", _GREEN),
+)
+ENTITY_OF_FIELD: dict[str, str] = {field: entity for field, entity, _, _ in SERIES}
+PLAN_ENTITIES = ("plan/position", "plan/current")
+
+
+def default_blueprint() -> rrb.Blueprint:
+    """The paper's Fig. 4 (a)-(d) on the left, Fig. 5 and 6 and the controller on the right."""
+
+    def series(origin: str, name: str, **kwargs: object) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(origin=origin, name=name, **kwargs)
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                series("/motion_time", "(a) motion time T (s)"),
+                series("/position", "(b) position (m)"),
+                series("/current", "(c) current (A)"),
+                series("/error", "(d) output error (m)"),
+            ),
+            rrb.Vertical(
+                series("/disturbance", "Fig. 5 disturbance (A)"),
+                series(
+                    "/disturbance",
+                    "Fig. 6 disturbance, last 1.5 s before the cursor (A)",
+                    time_ranges=rrb.VisibleTimeRange(
+                        TIMELINE,
+                        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-1.5),
+                        end=rrb.TimeRangeBoundary.cursor_relative(),
+                    ),
+                ),
+                rrb.Tabs(
+                    series("/horizon", "horizon N and K*"),
+                    rrb.BarChartView(origin="/plan/position", name="plan: position (m) vs time ahead (s)"),
+                    rrb.BarChartView(origin="/plan/current", name="plan: current (A) vs time ahead (s)"),
+                    series("/solver", "controller time, QPs"),
+                    series("/velocity", "velocity (m/s)"),
+                    rrb.TextDocumentView(origin="/run/summary", name="run summary"),
+                ),
+            ),
+            column_shares=[1.0, 1.0],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+def _scalar_field(entity: str) -> pa.Field:
+    return pa.field(
+        entity,
+        pa.list_(pa.float64()),
+        metadata={
+            b"rerun:entity_path": entity.encode(),
+            b"rerun:archetype": b"rerun.archetypes.Scalars",
+            b"rerun:component": b"Scalars:scalars",
+            b"rerun:component_type": b"rerun.components.Scalar",
+            b"rerun:kind": b"data",
+        },
+    )
+
+
+def _tensor_field(entity: str) -> pa.Field:
+    return pa.field(
+        entity,
+        _TENSOR_LIST,
+        metadata={
+            b"rerun:entity_path": entity.encode(),
+            b"rerun:archetype": b"rerun.archetypes.BarChart",
+            b"rerun:component": b"BarChart:values",
+            b"rerun:component_type": b"rerun.components.TensorData",
+            b"rerun:kind": b"data",
+        },
+    )
+
+
+_TIME_FIELD = pa.field(TIMELINE, pa.duration("ns"), metadata={b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()})
+_TENSOR_LIST: pa.DataType = next(iter(rr.BarChart.columns(values=[np.zeros(1)]))).as_arrow_array().type
+_TENSOR_STRUCT: pa.StructType = _TENSOR_LIST.value_type
+_TENSOR_UNION: pa.UnionType = _TENSOR_STRUCT.field("buffer").type
+_F32_CODE = 10  # the F32 member of TensorBuffer: plans are for viewing, float32 halves the file
+_SCHEMA = pa.schema(
+    [_TIME_FIELD] + [_scalar_field(entity) for _, entity, _, _ in SERIES] + [_tensor_field(entity) for entity in PLAN_ENTITIES]
+)
+# Batches between two blocking flushes of the stream. The file sink writes each batch soon after it
+# is sent anyway; flushing costs about a millisecond, so it is done every few seconds only.
+_FLUSH_EVERY_BATCHES = 10
+
+
+_EMPTY_UNION_CHILDREN = tuple(pa.array([], type=_TENSOR_UNION.field(i).type) for i in range(_TENSOR_UNION.num_fields))
+
+
+def _one_per_row(values: np.ndarray) -> pa.ListArray:
+    """A column of one-element lists, one per row: a scalar per sample."""
+    return pa.ListArray.from_arrays(pa.array(np.arange(values.shape[0] + 1, dtype=np.int32)), pa.array(values))
+
+
+def _tensors(rows: np.ndarray) -> pa.ListArray:
+    """A column with one 1-D float32 tensor per row (the arrow layout of rerun's TensorData)."""
+    n, k = rows.shape
+    per_row = pa.array(np.arange(n + 1, dtype=np.int32))
+    shape = pa.ListArray.from_arrays(per_row, pa.array(np.full(n, k, dtype=np.uint64)), type=_TENSOR_STRUCT.field("shape").type)
+    names = pa.nulls(n, _TENSOR_STRUCT.field("names").type)
+    f32 = pa.ListArray.from_arrays(
+        pa.array(np.arange(0, (n + 1) * k, k, dtype=np.int32)),
+        pa.array(rows.reshape(-1).astype(np.float32)),
+        type=_TENSOR_UNION.field(_F32_CODE).type,
+    )
+    children = list(_EMPTY_UNION_CHILDREN)
+    children[_F32_CODE] = f32
+    buffer = pa.Array.from_buffers(
+        _TENSOR_UNION,
+        n,
+        [None, pa.py_buffer(np.full(n, _F32_CODE, dtype=np.int8)), pa.py_buffer(np.arange(n, dtype=np.int32))],
+        children=children,
+    )
+    tensors = pa.StructArray.from_arrays([shape, names, buffer], fields=list(_TENSOR_STRUCT))
+    return pa.ListArray.from_arrays(per_row, tensors, type=_TENSOR_LIST)
+
+
+class RerunRecorder:
+    """Writes the run to a Rerun .rrd file on its own recording stream (never the global one)."""
+
+    def __init__(self, path: Path, info: RunInfo, *, flush_period_s: float = FLUSH_PERIOD_S) -> None:
+        self.path = Path(path)
+        self.info = info
+        self._buffer = SampleBuffer(info, flush_period_s)
+        self._last_status: str | None = None
+        self._samples = 0
+        self._batches = 0
+        self._closed = False
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4(), send_properties=True)
+        self._rec.save(self.path, default_blueprint=default_blueprint())
+        self._write_header()
+
+    def _write_header(self) -> None:
+        rec, info = self._rec, self.info
+        rec.send_recording_name(f"{info.scenario} / {info.controller}")
+        rec.send_property(
+            "run",
+            rr.AnyValues(scenario=info.scenario, controller=info.controller, dt=info.dt, fmu=info.fmu, n_max=info.n_max),
+        )
+        if info.scenario_toml:
+            rec.log("run/scenario", rr.TextDocument(f"```toml\n{info.scenario_toml}\n```", media_type="text/markdown"), static=True)
+        for _, entity, name, colour in SERIES:
+            rec.log(entity, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+        for entity, colour, n in (("plan/position", _BLUE, info.n_max + 1), ("plan/current", _GREEN, info.n_max)):
+            rec.log(entity, rr.BarChart(np.zeros(n), abscissa=np.arange(n) * info.dt, color=colour), static=True)
+        rec.flush()
+
+    def sample(self, t: float, s: Signals) -> None:
+        if self._closed:
+            raise RecorderError(f"RerunRecorder({self.path}): sample after close")
+        if self._buffer.append(t, s):
+            self._write(self._buffer.take())
+
+    def _write(self, batch: Batch | None) -> None:
+        if batch is None:
+            return
+        self._samples += len(batch)
+        self._batches += 1
+        columns = (
+            [pa.array(batch.time_ns.astype("timedelta64[ns]"))]
+            + [_one_per_row(batch.field(field)) for field, _, _, _ in SERIES]
+            + [_tensors(batch.plan_position), _tensors(batch.plan_current)]
+        )
+        record_batch = pa.RecordBatch.from_arrays(columns, schema=_SCHEMA)
+        self._rec.send_chunks(Chunk.from_record_batch(record_batch, index=TIMELINE))
+        self._write_status_changes(batch)
+        if self._batches % _FLUSH_EVERY_BATCHES == 0:
+            self._rec.flush()
+
+    def _write_status_changes(self, batch: Batch) -> None:
+        changed = []
+        for i, status in enumerate(batch.status):
+            if status != self._last_status:
+                changed.append(i)
+                self._last_status = status
+        if changed:
+            self._rec.send_columns(
+                "solver/status",
+                indexes=[rr.TimeColumn(TIMELINE, duration=batch.time_ns[changed].astype("timedelta64[ns]"))],
+                columns=rr.TextLog.columns(text=[batch.status[i] for i in changed]),
+            )
+
+    def close(self, summary: dict | None = None, error: str | None = None) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._write(self._buffer.take())
+            document = {"summary": json_safe(summary), "error": error, "samples": self._samples}
+            self._rec.log("run/summary", rr.TextDocument(json.dumps(document, indent=2), media_type="text/plain"), static=True)
+            if error is not None:
+                last = self._buffer.last_t if self._samples else 0.0
+                self._rec.set_time(TIMELINE, duration=np.timedelta64(int(round(last * 1e9)), "ns"))
+                self._rec.log("run/events", rr.TextLog(f"run failed: {error}", level=rr.TextLogLevel.ERROR))
+        finally:
+            self._rec.flush()
+            self._rec.disconnect()
