@@ -1,0 +1,186 @@
+"""The controller object shared by the three kinds, its per-sample result, and ``make_controller``.
+
+One call per sample: ``step(y, reference)`` runs the estimator (Eq. 3-4), the target (Eq. 5), the
+horizon search and the QP, and returns a :class:`ControlStep`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ControllerError, SettingsError, ShapeError
+from .estimator import design_estimator
+from .model import LTIModel, augment, as_matrix
+from .eompc import EnergyOptimalPlanner
+from .mpc import OffsetFreeMPCPlanner
+from .prediction import Bounds, Layout
+from .reference import Reference
+from .settings import ControllerSettings
+from .target import TargetCalculator
+
+__all__ = ["KINDS", "ControlStep", "Controller", "make_controller"]
+
+KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
+"""``offset-free-eompc``: Problems C and D (Eq. 10-12) with disturbance states; ``eompc``: Problems A
+and B (Eq. 7-9), no disturbance model; ``offset-free-mpc``: Eq. (6) over N_max."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ControlStep:
+    """What the controller did at one sample.
+
+    ``status`` is one of: ``"optimal"`` (EOMPC kinds: N = max(K*, N_min) feasible; MPC: QP solved);
+    ``"time-optimal"`` (the requested time is too short: the smallest feasible N > max(K*, N_min),
+    achieved motion time n * dt); ``"fallback: ..."`` (nothing feasible; see :mod:`controller.eompc`
+    and :mod:`controller.mpc` for the fallback plans, which the text names).
+    """
+
+    u: np.ndarray
+    """Input to apply now, u_0 of the plan (m,)."""
+    n: int
+    """Horizon chosen: the settling horizon N of Problem D (EOMPC kinds), N_max for the MPC."""
+    k_star: int
+    """Remaining requested motion time K* (samples) of the reference."""
+    status: str
+    """``"optimal"``, ``"time-optimal"`` or ``"fallback: <reason>, <plan>"``."""
+    qps: int
+    """Problem C / QP instances solved this sample (a closed-form least-norm solve counts as one)."""
+    iterations: int
+    """Iterations of the QP solvers this sample (0 when only closed forms were used)."""
+    solve_time_s: float
+    """Wall time of the whole step (estimator, target, horizon search, QP), in s."""
+    x_hat: np.ndarray
+    """State estimate x_k|k (n,)."""
+    d_hat: np.ndarray
+    """Disturbance estimate d_k|k (nd,); empty for EOMPC."""
+    u_ref: np.ndarray
+    """Steady-state input target of Eq. (5) (m,)."""
+    u_plan: np.ndarray
+    """Planned inputs u_0..u_(Nmax-1) (N_max, m)."""
+    y_plan: np.ndarray
+    """Predicted outputs y_0..y_Nmax (N_max + 1, m)."""
+
+
+def _weight(name: str, value, size: int) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        return float(arr) * np.eye(size)
+    return as_matrix(name, arr, (size, size)).copy()
+
+
+def _bound_vector(name: str, value, size: int) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(size, float(arr))
+    arr = arr.ravel()
+    if arr.size != size:
+        raise ShapeError(f"{name}: expected a scalar or {size} values but found {arr.size}")
+    return arr
+
+
+def _resolve_bounds(model: LTIModel, s: ControllerSettings) -> Bounds:
+    m, n, p = model.m, model.n, model.p
+    E = np.eye(m) if s.E is None else as_matrix("E", s.E, (None, m))
+    e_is_identity = E.shape == (m, m) and np.array_equal(E, np.eye(m))
+    F = None if s.F is None else as_matrix("F", s.F, (None, n))
+    qy = p if F is None else F.shape[0]
+    return Bounds(E=E, lo_u=_bound_vector("u_min", s.u_min, E.shape[0]), hi_u=_bound_vector("u_max", s.u_max, E.shape[0]),
+                  F=F, lo_y=_bound_vector("y_min", s.y_min, qy), hi_y=_bound_vector("y_max", s.y_max, qy),
+                  e_is_identity=e_is_identity)
+
+
+class Controller:
+    """One of the three controllers of the paper (``kind`` in :data:`KINDS`), built by :func:`make_controller`.
+
+    Attributes: ``kind``, ``dt``, ``n_max``, ``estimator_poles`` (complex, of (I - L C~) A~),
+    ``estimator_source`` (how the gain was obtained), ``model``, ``settings``.
+    """
+
+    def __init__(self, kind: str, model: LTIModel, settings: ControllerSettings) -> None:
+        self.kind, self.model, self.settings = kind, model, settings
+        self.dt, self.n_max = model.dt, settings.n_max
+        offset_free = kind != "eompc"
+        aug = augment(model, settings.bd, settings.cd, disturbance=offset_free)
+        self.aug = aug
+        est = design_estimator(aug, settings.estimator, allow_bandwidth_fallback=not offset_free)
+        self.estimator = est
+        self.estimator_poles = est.poles
+        self.estimator_source = est.source
+        self.target = TargetCalculator(aug)
+        bounds = _resolve_bounds(model, settings)
+        layout = Layout(n=model.n, nd=aug.nd, m=model.m, p=model.p)
+        self.layout = layout
+        if kind == "offset-free-mpc":
+            self.planner = OffsetFreeMPCPlanner(
+                aug, self.target, layout, bounds, _weight("ru", settings.ru, model.m), _weight("qy", settings.qy, model.p),
+                settings.n_max, settings.backend, settings.warm_start, settings.rebuild_qp)
+        else:
+            self.planner = EnergyOptimalPlanner(
+                aug, self.target, layout, bounds, _weight("r", settings.r, model.m), settings.n_min, settings.n_max,
+                settings.backend, settings.warm_start, settings.rebuild_qp)
+        na, m, p = layout.na, model.m, model.p
+        self._M_est = np.zeros((na, layout.nv))
+        self._M_est[:, layout.sl_x] = est.Mx
+        self._M_est[:, layout.sl_u] = est.Mu
+        self._M_est[:, layout.sl_y] = est.L
+        self._U_ref = self.target.Tu_d @ layout.dsel + self.target.Tu_y @ layout.rsel
+        self._v = np.zeros(layout.nv)
+        self._na, self._n, self._m, self._p = na, model.n, m, p
+        self._sl_u, self._sl_y, self._sl_r = layout.sl_u, layout.sl_y, layout.sl_r
+        self._nU = settings.n_max * m
+        self._n_plan = self._nU + (settings.n_max + 1) * p
+        self.reset(np.zeros(p))
+
+    def reset(self, y0) -> None:
+        """Estimate at rest at output ``y0``: x^ = x_ref(y0) of Eq. (5) with d^ = 0, previous input
+        u_ref(y0) (zero for the integrating plants of the paper)."""
+        y0 = np.atleast_1d(np.array(y0, dtype=float)).ravel()
+        if y0.size != self._p:
+            raise ShapeError(f"y0: expected {self._p} output values but found {y0.size}")
+        x_ref, u_ref = self.target.solve(np.zeros(self.aug.nd), y0)
+        v = self._v
+        v[:] = 0.0
+        v[:self._n] = x_ref
+        v[self._sl_u] = u_ref
+        v[self._sl_r] = y0
+        if hasattr(self.planner, "_hint"):
+            self.planner._hint = None
+
+    def step(self, y, reference: Reference) -> ControlStep:
+        """One sample: measurement ``y`` (p,) and ``reference`` in, the input and diagnostics out."""
+        t0 = time.perf_counter()
+        v = self._v
+        v[self._sl_y] = y
+        v[self._sl_r] = reference.y_ref
+        xa = self._M_est @ v
+        v[:self._na] = xa
+        c, N, status, qps, iters = self.planner.plan(v, reference.k_star)
+        m = self._m
+        u = c[:m]
+        v[self._sl_u] = u
+        u_ref = self._U_ref @ v
+        nU = self._nU
+        elapsed = time.perf_counter() - t0
+        return ControlStep(u, N, reference.k_star, status, qps, iters, elapsed, xa[:self._n], xa[self._n:], u_ref,
+                           c[:nU].reshape(self.n_max, m), c[nU:self._n_plan].reshape(self.n_max + 1, self._p))
+
+
+def make_controller(kind: str, model: LTIModel, settings: ControllerSettings | None = None) -> Controller:
+    """Build the controller ``kind`` (one of :data:`KINDS`) for ``model`` with ``settings``.
+
+    >>> from controller import PAPER_MODEL, PAPER_ESTIMATOR_GAIN, ControllerSettings, EstimatorSettings
+    >>> ctrl = make_controller("offset-free-eompc", PAPER_MODEL,
+    ...                        ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN)))
+    """
+    if kind not in KINDS:
+        raise ControllerError(f"kind: expected one of {', '.join(KINDS)} but found {kind!r}")
+    if not isinstance(model, LTIModel):
+        raise ControllerError(f"model: expected an LTIModel but found {type(model).__name__}")
+    if settings is None:
+        settings = ControllerSettings()
+    if not isinstance(settings, ControllerSettings):
+        raise SettingsError(f"settings: expected a ControllerSettings but found {type(settings).__name__}")
+    return Controller(kind, model, settings)

@@ -1,0 +1,216 @@
+"""Settings of the controllers and of their state estimator (dataclasses, validated on construction).
+
+Sizes that depend on the model (for example the length of a vector of bounds) are checked when the
+controller is built by :func:`controller.make_controller`; everything else is checked here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import SettingsError
+
+__all__ = ["EstimatorSettings", "ControllerSettings", "BACKENDS", "GAIN_FORMS"]
+
+BACKENDS = ("fast", "daqp", "osqp")
+"""QP backends: ``"fast"`` (default) = closed-form least-norm candidate per horizon, checked against
+every bound with one matrix-vector product, and the exact dense active-set solver DAQP only when a
+bound binds; ``"daqp"`` = DAQP on the condensed QP for every horizon probed; ``"osqp"`` = OSQP on the
+sparse QP with one fixed structure for every horizon (only bounds and vectors change), warm-started,
+its feasibility answers verified exactly (see :mod:`controller.qp`)."""
+
+GAIN_FORMS = ("predictor", "filter")
+"""``"predictor"``: poles of A~ - L C~ (the paper's L); ``"filter"``: the gain of the correction step
+Eq. (4), poles of (I - L C~) A~. The two are related by L_filter = inv(A~) L_predictor."""
+
+
+def _finite_array(name: str, value: Any) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise SettingsError(f"{name}: expected finite numbers but found {value!r}")
+    return arr
+
+
+def _check_weight(name: str, value: Any, *, definite: bool) -> None:
+    arr = _finite_array(name, value)
+    if arr.ndim == 0:
+        ok = arr > 0.0 if definite else arr >= 0.0
+    elif arr.ndim == 2 and arr.shape[0] == arr.shape[1] and np.allclose(arr, arr.T):
+        eig = np.linalg.eigvalsh(arr)
+        ok = eig.min() > 0.0 if definite else eig.min() >= -1e-12 * max(1.0, eig.max())
+    else:
+        raise SettingsError(f"{name}: expected a scalar or a symmetric square matrix but found {value!r}")
+    if not ok:
+        kind = "positive definite" if definite else "positive semi-definite"
+        raise SettingsError(f"{name}: expected a {kind} weight but found {value!r}")
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """How the Luenberger gain of Eq. (3)-(4) is obtained.
+
+    Exactly one source wins: an explicit ``gain``, else explicit ``poles``, else a steady-state
+    Kalman filter from ``kalman_q`` and ``kalman_r``, else pole placement at ``bandwidth_hz`` (the
+    default). Setting more than one of ``gain``, ``poles`` and the Kalman pair is an error.
+
+    EOMPC has no disturbance states: a gain, poles or a Kalman ``kalman_q`` sized for the augmented
+    model (n + nd states) cannot apply to it, so EOMPC then places its estimator at ``bandwidth_hz``
+    instead; a gain, poles or ``kalman_q`` sized for its n states are used as given. The resulting
+    poles are always reported by ``Controller.estimator_poles``.
+    """
+
+    bandwidth_hz: float = 13.5
+    """Pole placement: every estimator pole on the circle |z| = exp(-2 pi f dt), i.e. every error
+    mode decays at 2 pi f rad/s, spread in angle by 15 degrees steps symmetric about the real axis
+    (distinct poles; the paper's L has this pattern at about 13.5 Hz)."""
+
+    poles: tuple[complex, ...] | None = None
+    """Explicit discrete-time estimator poles (one per augmented state), placed with scipy."""
+
+    gain: Any = None
+    """Explicit gain, one row per augmented state and one column per output; see ``gain_form``."""
+
+    gain_form: str = "predictor"
+    """Form of ``gain``: ``"predictor"`` (poles of A~ - L C~, as the paper's L) or ``"filter"``
+    (the correction gain of Eq. 4 as is)."""
+
+    kalman_q: Any = None
+    """Process-noise covariance of the augmented state for a steady-state Kalman filter: a scalar
+    (times I), a vector (diagonal) or a matrix."""
+
+    kalman_r: Any = None
+    """Measurement-noise covariance (scalar or p x p matrix), e.g. (0.5e-6)**2 m^2 for the paper."""
+
+    def __post_init__(self) -> None:
+        bw = self.bandwidth_hz
+        if not isinstance(bw, (int, float, np.floating)) or not np.isfinite(bw) or bw <= 0.0:
+            raise SettingsError(f"bandwidth_hz: expected a positive number of Hz but found {bw!r}")
+        if self.gain_form not in GAIN_FORMS:
+            raise SettingsError(f"gain_form: expected one of {GAIN_FORMS} but found {self.gain_form!r}")
+        if (self.kalman_q is None) != (self.kalman_r is None):
+            raise SettingsError(
+                "kalman_q, kalman_r: expected both or neither but found "
+                f"kalman_q={self.kalman_q!r}, kalman_r={self.kalman_r!r}"
+            )
+        given = [name for name, v in (("gain", self.gain), ("poles", self.poles), ("kalman", self.kalman_q)) if v is not None]
+        if len(given) > 1:
+            raise SettingsError(f"estimator: expected at most one of gain, poles, kalman_q/kalman_r but found {given}")
+        if self.gain is not None:
+            _finite_array("gain", self.gain)
+        if self.poles is not None:
+            p = np.array(self.poles, dtype=complex).ravel()
+            if p.size == 0 or not np.all(np.isfinite(p)) or np.any(np.abs(p) >= 1.0):
+                raise SettingsError(f"poles: expected stable discrete poles (|z| < 1) but found {self.poles!r}")
+            object.__setattr__(self, "poles", tuple(complex(z) for z in p))
+        if self.kalman_q is not None:
+            q = _finite_array("kalman_q", self.kalman_q)
+            if np.any(np.diag(np.atleast_2d(q)) < 0) if q.ndim == 2 else np.any(q < 0):
+                raise SettingsError(f"kalman_q: expected a positive semi-definite covariance but found {self.kalman_q!r}")
+            _check_weight("kalman_r", self.kalman_r, definite=True)
+
+    @property
+    def source(self) -> str:
+        """Which way of getting the gain wins: ``"gain"``, ``"poles"``, ``"kalman"`` or ``"bandwidth"``."""
+        if self.gain is not None:
+            return "gain"
+        if self.poles is not None:
+            return "poles"
+        if self.kalman_q is not None:
+            return "kalman"
+        return "bandwidth"
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Settings shared by the three controllers (offset-free EOMPC, EOMPC, offset-free MPC).
+
+    Bounds may be scalars (the same for every selected channel) or vectors of one value per row of
+    ``E`` (inputs) or of ``F`` (outputs / states).
+    """
+
+    n_max: int = 80
+    """Prediction horizon N_max in samples (Eq. 10c); the horizon of the offset-free MPC."""
+
+    n_min: int = 6
+    """Smallest settling horizon N_min of Problem D (Eq. 12c); at least n/m for unconstrained solvability."""
+
+    u_min: Any = -3.0
+    """Lower bound of E u_k (A for the paper's motor)."""
+
+    u_max: Any = 3.0
+    """Upper bound of E u_k."""
+
+    y_min: Any = -0.25
+    """Lower bound of the outputs y_k (or of F x_k when ``F`` is given), k = 1..N_max (m)."""
+
+    y_max: Any = 0.25
+    """Upper bound of the outputs y_k (or of F x_k when ``F`` is given)."""
+
+    r: Any = 1.0
+    """Energy weight R of Problems C/A: the cost is sum u_k' R u_k (scalar or m x m, positive definite)."""
+
+    ru: Any = 1.0
+    """Offset-free MPC input weight R_u of Eq. (6a) on u_k - u_ref (scalar or m x m, positive definite)."""
+
+    qy: Any = 1000.0
+    """Offset-free MPC output weight Q_y of Eq. (6a) on y_k - y_ref (scalar or p x p, semi-definite)."""
+
+    backend: str = "fast"
+    """QP backend, one of :data:`BACKENDS`."""
+
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    """How the estimator gain is obtained."""
+
+    bd: Any = None
+    """Disturbance input matrix Bd (n x nd); ``None`` = input disturbance Bd = B (ignored by EOMPC)."""
+
+    cd: Any = None
+    """Disturbance output matrix Cd (p x nd); ``None`` = zeros (ignored by EOMPC)."""
+
+    E: Any = None
+    """Input selection of the bounds u_min <= E u_k <= u_max (q_u x m); ``None`` = identity."""
+
+    F: Any = None
+    """State selection of the bounds y_min <= F x_k <= y_max (q_x x n, Eq. 6f/10f); ``None`` = the
+    bounds apply to the outputs y_k (Eq. 15e)."""
+
+    warm_start: bool = True
+    """OSQP: start each solve from the previous solution (False = cold start from zero every solve)."""
+
+    rebuild_qp: bool = False
+    """Benchmark baseline only: rebuild and set up the QP from the model every sample instead of
+    updating prepared data (``"daqp"``: dense condensed QP; ``"osqp"``: sparse QP)."""
+
+    def __post_init__(self) -> None:
+        for name in ("n_max", "n_min"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise SettingsError(f"{name}: expected a positive integer number of samples but found {v!r}")
+        if self.n_min > self.n_max:
+            raise SettingsError(f"n_min: expected at most n_max = {self.n_max} but found {self.n_min}")
+        for lo_name, hi_name in (("u_min", "u_max"), ("y_min", "y_max")):
+            lo = np.array(getattr(self, lo_name), dtype=float)
+            hi = np.array(getattr(self, hi_name), dtype=float)
+            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+                raise SettingsError(f"{lo_name}, {hi_name}: expected numbers but found {lo.tolist()}, {hi.tolist()}")
+            try:
+                ok = np.all(lo < hi)
+            except ValueError:
+                ok = False
+            if not ok:
+                raise SettingsError(
+                    f"{lo_name} < {hi_name}: expected lower below upper but found {lo.tolist()} and {hi.tolist()}"
+                )
+        _check_weight("r", self.r, definite=True)
+        _check_weight("ru", self.ru, definite=True)
+        _check_weight("qy", self.qy, definite=False)
+        if self.backend not in BACKENDS:
+            raise SettingsError(f"backend: expected one of {BACKENDS} but found {self.backend!r}")
+        if not isinstance(self.estimator, EstimatorSettings):
+            raise SettingsError(f"estimator: expected an EstimatorSettings but found {type(self.estimator).__name__}")
+        for name in ("warm_start", "rebuild_qp"):
+            if not isinstance(getattr(self, name), bool):
+                raise SettingsError(f"{name}: expected True or False but found {getattr(self, name)!r}")
