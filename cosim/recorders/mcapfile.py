@@ -15,8 +15,8 @@ Scalars are written with `repr`, which reads back as the same float64; NaN (a si
 is written as null. Plans are written with 9 decimals (nm, nA).
 
 The file is written by a small chunk writer (records of the `mcap` package, messages packed per
-batch): the `mcap` Writer costs about 3 us per message, seven messages per sample are too many for a
-100x-real-time loop. One zstd chunk per `FLUSH_PERIOD_S`, flushed to the file, so a process that
+batch): the `mcap` Writer costs about 3 us per message, and six messages per sample are too many for
+a loop that must run 100 times faster than real time. One zstd chunk per `FLUSH_PERIOD_S`, flushed to the file, so a process that
 dies loses at most that much; the summary section and footer are written on close.
 """
 
@@ -192,6 +192,7 @@ class _ChunkWriter:
         self._channels: list[Channel] = []
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list = []
+        self._pending: list[Schema | Channel] = []  # written at the start of the next chunk
         self._statistics = Statistics(
             attachment_count=0,
             channel_count=0,
@@ -217,7 +218,7 @@ class _ChunkWriter:
         schema = Schema(id=len(self._schemas) + 1, data=data, encoding="jsonschema", name=name)
         self._schemas.append(schema)
         self._statistics.schema_count += 1
-        self._write_record(schema)
+        self._pending.append(schema)
         return schema.id
 
     def add_channel(self, topic: str, schema_id: int) -> int:
@@ -225,7 +226,7 @@ class _ChunkWriter:
         self._channels.append(channel)
         self._statistics.channel_count += 1
         self._statistics.channel_message_counts[channel.id] = 0
-        self._write_record(channel)
+        self._pending.append(channel)
         return channel.id
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -245,7 +246,11 @@ class _ChunkWriter:
     _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 
     def write_chunk(self, channels: np.ndarray, log_times: np.ndarray, datas: Sequence[bytes]) -> None:
-        """One zstd chunk of messages (in log-time order) and its message indexes; flushes the file."""
+        """One zstd chunk of messages (in log-time order) and its message indexes; flushes the file.
+
+        Opcodes and records as in the MCAP specification; the message records are packed here, per
+        chunk, because the mcap Writer's `add_message` costs about 3 us each.
+        """
         n = len(datas)
         if n == 0:
             return
@@ -263,9 +268,17 @@ class _ChunkWriter:
         parts: list = [None] * (2 * n)
         parts[0::2] = [raw[i : i + 31] for i in range(0, 31 * n, 31)]
         parts[1::2] = datas
-        records = b"".join(parts)
-        offsets = np.zeros(n, dtype=np.uint64)
+        # Schemas and channels go inside the first chunk, as the mcap Writer does: the recovery of a
+        # truncated file (`rerun mcap check --recover`) only finds them there.
+        builder = RecordBuilder()
+        for record in self._pending:
+            record.write(builder)
+        self._pending.clear()
+        prefix = builder.end()
+        records = prefix + b"".join(parts)
+        offsets = np.full(n, len(prefix), dtype=np.uint64)
         np.cumsum(lengths[:-1] + 31, out=offsets[1:])
+        offsets[1:] += len(prefix)
         compressed = self._compressor.compress(records)
         start, end = int(log_times.min()), int(log_times.max())
         builder = RecordBuilder()

@@ -9,6 +9,7 @@ complete chunk.
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -108,7 +109,7 @@ def _mcap_messages(path: Path) -> tuple[dict[int, Channel], list[Message], list[
                     channels[record.id] = record
                 elif isinstance(record, Metadata):
                     metadata.append(record)
-        except (McapError, EOFError, ValueError, OSError) as exc:  # a file cut off mid-record
+        except (McapError, EOFError, ValueError, OSError, struct.error) as exc:  # a file cut off mid-record
             if not messages and not channels:
                 raise LogReadError(f"{path}: not a readable MCAP file: {exc}") from exc
     return channels, messages, metadata

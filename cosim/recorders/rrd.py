@@ -153,8 +153,12 @@ _EMPTY_UNION_CHILDREN = tuple(pa.array([], type=_TENSOR_UNION.field(i).type) for
 
 
 def _one_per_row(values: np.ndarray) -> pa.ListArray:
-    """A column of one-element lists, one per row: a scalar per sample."""
-    return pa.ListArray.from_arrays(pa.array(np.arange(values.shape[0] + 1, dtype=np.int32)), pa.array(values))
+    """A column of one-element lists, one per row: a scalar per sample.
+
+    Copies `values`: arrow would share the memory, which the sample buffer reuses while the
+    recording stream may still be encoding the chunk.
+    """
+    return pa.ListArray.from_arrays(pa.array(np.arange(values.shape[0] + 1, dtype=np.int32)), pa.array(values.copy()))
 
 
 def _tensors(rows: np.ndarray) -> pa.ListArray:
@@ -165,7 +169,7 @@ def _tensors(rows: np.ndarray) -> pa.ListArray:
     names = pa.nulls(n, _TENSOR_STRUCT.field("names").type)
     f32 = pa.ListArray.from_arrays(
         pa.array(np.arange(0, (n + 1) * k, k, dtype=np.int32)),
-        pa.array(rows.reshape(-1).astype(np.float32)),
+        pa.array(rows.reshape(-1).astype(np.float32)),  # a copy, as in _one_per_row
         type=_TENSOR_UNION.field(_F32_CODE).type,
     )
     children = list(_EMPTY_UNION_CHILDREN)
