@@ -22,7 +22,7 @@ static MotorParameters parameters(const ModelData *m) {
 int model_check(const ModelData *m, char message[MODEL_MESSAGE_SIZE]) {
     if (m->friction_model == FRICTION_PHYSICAL && m->static_current < m->coulomb_current) {
         snprintf(message, MODEL_MESSAGE_SIZE,
-                 "static_current = %.17g must be >= coulomb_current = %.17g for friction_model 'physical'",
+                 "static_current = %.10g must be >= coulomb_current = %.10g for friction_model 'physical'",
                  m->static_current, m->coulomb_current);
         return 1;
     }
