@@ -1,0 +1,240 @@
+/* Memory-safety driver for the plant FMUs (test only). Compiled together with an FMU's sources/ and
+ * -fsanitize=address,undefined, with -DFMI_MAJOR=2 or 3: runs many instantiate/step/state/free cycles
+ * and every bad-value case, and checks that each refusal returns an error status with a message.
+ * Usage: driver CYCLES. Exit status 0 when every expectation held. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "model_variables.h"
+#if FMI_MAJOR == 2
+#include "fmi2Functions.h"
+#else
+#include "fmi3Functions.h"
+#endif
+
+static int messages = 0;
+static int failures = 0;
+static char last[1024] = "";
+
+#define EXPECT(cond, what)                                                                  \
+    do {                                                                                    \
+        if (!(cond)) {                                                                      \
+            failures++;                                                                     \
+            fprintf(stderr, "FAILED: %s (last message: %s)\n", what, last);                 \
+        }                                                                                   \
+    } while (0)
+
+#define REFUSED(call, what)                                                                 \
+    do {                                                                                    \
+        const int before = messages;                                                        \
+        const int status = (int)(call);                                                     \
+        EXPECT(status >= 2 && messages > before, what);                                     \
+    } while (0)
+
+static unsigned int vr_of(const char *name) {
+    for (size_t i = 0; i < MODEL_VARIABLE_COUNT; i++)
+        if (strcmp(MODEL_VARIABLES[i].name, name) == 0) return MODEL_VARIABLES[i].vr;
+    fprintf(stderr, "no variable %s\n", name);
+    exit(2);
+}
+
+static void remember(const char *message) {
+    messages++;
+    snprintf(last, sizeof last, "%s", message);
+}
+
+#if FMI_MAJOR == 2
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    (void)env; (void)name; (void)status; (void)category;
+    remember(message);
+}
+static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+typedef fmi2Component Handle;
+static Handle make(const char *token) {
+    return fmi2Instantiate("asan", fmi2CoSimulation, token, "file:///nonexistent", &callbacks, fmi2False, fmi2False);
+}
+static int set_real(Handle c, unsigned int vr, double v) { return fmi2SetReal(c, &vr, 1, &v); }
+static int set_int(Handle c, unsigned int vr, int v) { return fmi2SetInteger(c, &vr, 1, &v); }
+static int get_real(Handle c, unsigned int vr, double *v) { return fmi2GetReal(c, &vr, 1, v); }
+static int get_bool(Handle c, unsigned int vr, int *v) { return fmi2GetBoolean(c, &vr, 1, v); }
+static int init(Handle c) {
+    int s = fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    if (!s) s = fmi2EnterInitializationMode(c);
+    return s ? s : (int)fmi2ExitInitializationMode(c);
+}
+static int step(Handle c, double t, double h) { return fmi2DoStep(c, t, h, fmi2True); }
+static int reset(Handle c) { return fmi2Reset(c); }
+static void destroy(Handle c) { fmi2FreeInstance(c); }
+static int state_roundtrip(Handle c) {
+    fmi2FMUstate state = NULL, copy = NULL;
+    size_t size = 0;
+    int s = fmi2GetFMUstate(c, &state);
+    if (!s) s = fmi2SerializedFMUstateSize(c, state, &size);
+    fmi2Byte *bytes = malloc(size);
+    if (!s) s = fmi2SerializeFMUstate(c, state, bytes, size);
+    if (!s) s = fmi2DeSerializeFMUstate(c, bytes, size, &copy);
+    if (!s) s = fmi2SetFMUstate(c, copy);
+    if (!s) s = fmi2GetFMUstate(c, &state); /* overwrite an existing state */
+    free(bytes);
+    fmi2FreeFMUstate(c, &state);
+    fmi2FreeFMUstate(c, &copy);
+    return s;
+}
+static int bad_state(Handle c, size_t size) {
+    fmi2FMUstate state = NULL;
+    fmi2Byte *bytes = calloc(size ? size : 1, 1);
+    const int s = fmi2DeSerializeFMUstate(c, bytes, size, &state);
+    free(bytes);
+    fmi2FreeFMUstate(c, &state);
+    return s;
+}
+static size_t state_size(Handle c) {
+    size_t size = 0;
+    fmi2SerializedFMUstateSize(c, NULL, &size);
+    return size;
+}
+#else
+static void log_message(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
+    (void)env; (void)status; (void)category;
+    remember(message);
+}
+typedef fmi3Instance Handle;
+static Handle make(const char *token) {
+    return fmi3InstantiateCoSimulation("asan", token, "/nonexistent/", fmi3False, fmi3False, fmi3False, fmi3False,
+                                       NULL, 0, NULL, log_message, NULL);
+}
+static int set_real(Handle c, unsigned int vr, double v) { return fmi3SetFloat64(c, &vr, 1, &v, 1); }
+static int set_int(Handle c, unsigned int vr, int v) {
+    const fmi3Int64 value = v;
+    return fmi3SetInt64(c, &vr, 1, &value, 1);
+}
+static int get_real(Handle c, unsigned int vr, double *v) { return fmi3GetFloat64(c, &vr, 1, v, 1); }
+static int get_bool(Handle c, unsigned int vr, int *v) {
+    fmi3Boolean b = fmi3False;
+    const int s = fmi3GetBoolean(c, &vr, 1, &b, 1);
+    *v = b;
+    return s;
+}
+static int init(Handle c) {
+    const int s = fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0);
+    return s ? s : (int)fmi3ExitInitializationMode(c);
+}
+static int step(Handle c, double t, double h) {
+    fmi3Boolean event, terminate, early;
+    fmi3Float64 last_time;
+    return fmi3DoStep(c, t, h, fmi3True, &event, &terminate, &early, &last_time);
+}
+static int reset(Handle c) { return fmi3Reset(c); }
+static void destroy(Handle c) { fmi3FreeInstance(c); }
+static int state_roundtrip(Handle c) {
+    fmi3FMUState state = NULL, copy = NULL;
+    size_t size = 0;
+    int s = fmi3GetFMUState(c, &state);
+    if (!s) s = fmi3SerializedFMUStateSize(c, state, &size);
+    fmi3Byte *bytes = malloc(size);
+    if (!s) s = fmi3SerializeFMUState(c, state, bytes, size);
+    if (!s) s = fmi3DeserializeFMUState(c, bytes, size, &copy);
+    if (!s) s = fmi3SetFMUState(c, copy);
+    if (!s) s = fmi3GetFMUState(c, &state);
+    free(bytes);
+    fmi3FreeFMUState(c, &state);
+    fmi3FreeFMUState(c, &copy);
+    return s;
+}
+static int bad_state(Handle c, size_t size) {
+    fmi3FMUState state = NULL;
+    fmi3Byte *bytes = calloc(size ? size : 1, 1);
+    const int s = fmi3DeserializeFMUState(c, bytes, size, &state);
+    free(bytes);
+    fmi3FreeFMUState(c, &state);
+    return s;
+}
+static size_t state_size(Handle c) {
+    size_t size = 0;
+    fmi3SerializedFMUStateSize(c, NULL, &size);
+    return size;
+}
+#endif
+
+int main(int argc, char **argv) {
+    const int cycles = argc > 1 ? atoi(argv[1]) : 1000;
+    const unsigned int u = vr_of("u"), mass = vr_of("mass"), period = vr_of("cogging_period");
+    const unsigned int friction = vr_of("friction_model"), x0 = vr_of("initial_position");
+    const unsigned int step_vr = vr_of("internal_step"), stuck = vr_of("stuck");
+    const unsigned int outputs[] = {vr_of("position"), vr_of("velocity"), vr_of("disturbance"), vr_of("cogging")};
+    double sum = 0.0;
+
+    for (int i = 0; i < cycles; i++) {
+        Handle c = make(MODEL_TOKEN);
+        EXPECT(c != NULL, "instantiate");
+        if (!c) continue;
+        EXPECT(set_int(c, friction, i % 3) == 0, "set friction_model");
+        EXPECT(set_real(c, x0, 0.001 * i) == 0, "set initial_position");
+        EXPECT(set_real(c, step_vr, i % 2 ? 1e-4 : 3e-4) == 0, "set internal_step");
+        EXPECT(init(c) == 0, "initialise");
+        double t = 0.0;
+        for (int k = 0; k < 20; k++) {
+            const double h = k % 5 == 4 ? 0.00037 : 0.001;
+            EXPECT(set_real(c, u, 1.5 * sin(0.3 * k + i)) == 0, "set u");
+            EXPECT(step(c, t, h) == 0, "step");
+            t += h;
+            for (int j = 0; j < 4; j++) {
+                double value = 0.0;
+                EXPECT(get_real(c, outputs[j], &value) == 0, "get output");
+                sum += value;
+            }
+            int is_stuck = 0;
+            EXPECT(get_bool(c, stuck, &is_stuck) == 0, "get stuck");
+        }
+        if (i % 7 == 0) EXPECT(state_roundtrip(c) == 0, "state round trip");
+        if (i % 11 == 0) {
+            EXPECT(reset(c) == 0, "reset");
+            EXPECT(init(c) == 0, "initialise after reset");
+            EXPECT(step(c, 0.0, 0.003) == 0, "step after reset");
+        }
+        destroy(c);
+    }
+
+    /* every bad value is refused with an error status and a message, and nothing breaks */
+    Handle c = make(MODEL_TOKEN);
+    EXPECT(c != NULL, "instantiate for bad values");
+    REFUSED(set_real(c, mass, 0.0), "mass = 0");
+    REFUSED(set_real(c, mass, -1.0), "mass = -1");
+    REFUSED(set_real(c, period, 0.0), "cogging_period = 0");
+    REFUSED(set_real(c, period, -1.0), "cogging_period < 0");
+    REFUSED(set_real(c, step_vr, 0.0), "internal_step = 0");
+    REFUSED(set_real(c, u, NAN), "u = NaN");
+    REFUSED(set_real(c, u, INFINITY), "u = inf");
+    REFUSED(set_real(c, u, -INFINITY), "u = -inf");
+    REFUSED(set_int(c, friction, 7), "friction_model = 7");
+    REFUSED(set_int(c, mass, 1), "mass set as an integer");
+    REFUSED(set_real(c, 99999u, 1.0), "unknown value reference");
+    REFUSED(set_real(c, outputs[0], 1.0), "set an output");
+    REFUSED(step(c, 0.0, 0.01), "step before initialisation");
+    EXPECT(init(c) == 0, "initialise for bad values");
+    REFUSED(set_real(c, mass, 6.0), "fixed parameter after initialisation");
+    REFUSED(step(c, 0.5, 0.01), "communication point is not the current time");
+    REFUSED(step(c, 0.0, 0.0), "step size 0");
+    REFUSED(step(c, 0.0, -0.01), "negative step size");
+    REFUSED(step(c, 0.0, NAN), "NaN step size");
+    REFUSED(step(c, NAN, 0.01), "NaN communication point");
+    REFUSED(bad_state(c, state_size(c)), "zeroed serialised state");
+    REFUSED(bad_state(c, 3), "short serialised state");
+    REFUSED(bad_state(c, 0), "empty serialised state");
+    EXPECT(step(c, 0.0, 0.01) == 0, "step after the refusals");
+    destroy(c);
+
+    /* instantiation that must fail, and calls on no instance */
+    const int before = messages;
+    EXPECT(make("{not-this-fmu}") == NULL, "wrong instantiation token");
+    EXPECT(messages > before, "message for a wrong token");
+    EXPECT(step(NULL, 0.0, 0.01) != 0, "step on NULL");
+    EXPECT(set_real(NULL, u, 1.0) != 0, "set on NULL");
+    destroy(NULL);
+
+    printf("cycles=%d messages=%d failures=%d checksum=%.6g\n", cycles, messages, failures, sum);
+    return failures ? 1 : 0;
+}
