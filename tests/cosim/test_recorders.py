@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import pickle
 import signal
 import subprocess
@@ -16,6 +15,7 @@ import pytest
 from mcap.reader import make_reader
 from rerun.chunk import RrdReader
 
+from cosim import viewer
 from cosim.recorders import (
     McapRecorder,
     Recorder,
@@ -31,7 +31,6 @@ from cosim.recorders import (
 from cosim.recorders.mcapfile import format_fixed
 from cosim.signals import SCALAR_FIELDS
 
-RERUN = Path(sys.executable).with_name("rerun")
 N = 300  # 3 s at 100 Hz: six batches of 0.5 s
 
 
@@ -40,9 +39,12 @@ def written(samples, field: str) -> np.ndarray:
 
 
 def rerun_cli(*args: str) -> subprocess.CompletedProcess:
-    if not RERUN.exists():
-        pytest.skip(f"the rerun command line is not installed next to {sys.executable}")
-    return subprocess.run([str(RERUN), *args], capture_output=True, text=True, timeout=120, env={**os.environ, "CI": "1"})
+    """Run the rerun command line of the installed rerun-sdk, analytics off."""
+    try:
+        command = viewer.rerun_command()
+    except viewer.ViewerError as exc:
+        pytest.skip(str(exc))
+    return subprocess.run([*command, *args], capture_output=True, text=True, timeout=120, env=viewer.rerun_env())
 
 
 @pytest.fixture(scope="module")

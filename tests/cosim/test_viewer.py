@@ -1,0 +1,128 @@
+"""The viewer really shows a run: the bundled web viewer on loopback, in headless Chromium."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import viewer
+from cosim.recorders.rrd import SERIES
+
+CHROMIUM = Path("/usr/bin/chromium")
+SCREENSHOT = Path(__file__).resolve().parents[2] / "logs" / "viewer-screenshot.png"
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+# The colours of the series the default blueprint shows: plots drawn with the run's data have them,
+# the loading screen, the welcome screen and a blank page do not.
+SERIES_COLOURS = sorted({colour for _, _, _, colour in SERIES if colour != (150, 150, 150)})
+
+
+def series_pixels(png: bytes) -> dict[tuple[int, int, int], int]:
+    """How many pixels of the screenshot have each series colour (within a small tolerance)."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    image = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=np.int16)
+    return {colour: int((np.abs(image - np.array(colour)).max(axis=-1) <= 12).sum()) for colour in SERIES_COLOURS}
+
+
+def distinct_colours(png: bytes) -> int:
+    from io import BytesIO
+
+    from PIL import Image
+
+    image = np.asarray(Image.open(BytesIO(png)).convert("RGB"))
+    return len(np.unique(image.reshape(-1, 3) // 8, axis=0))
+
+
+def test_free_port_is_on_loopback_and_files_are_checked(tmp_path):
+    assert 0 < viewer.free_port() < 65536
+    with pytest.raises(viewer.ViewerError, match="no such file"):
+        viewer.serve_web(tmp_path / "missing.rrd")
+
+
+def test_open_viewer_without_a_display_says_what_to_run(recorded_rrd, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(viewer.sys, "platform", "linux")
+    with pytest.raises(viewer.ViewerError, match=r"no display here .* run `rerun .*\.rrd` on a machine with a display"):
+        viewer.open_viewer(recorded_rrd)
+
+
+def test_web_viewer_listens_on_loopback_only(recorded_rrd):
+    psutil = pytest.importorskip("psutil", reason="psutil lists the viewer's sockets")
+
+    with viewer.serve_web(recorded_rrd) as web:
+        listening = {
+            (c.laddr.ip, c.laddr.port)
+            for c in psutil.Process(web.process.pid).net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN
+        }
+        assert listening == {(viewer.LOOPBACK, web.port), (viewer.LOOPBACK, web.grpc_port)}
+        assert web.url.startswith(f"http://127.0.0.1:{web.port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{web.grpc_port}")
+    assert web.process.returncode is not None
+
+
+@pytest.mark.slow
+def test_the_web_viewer_draws_the_recording_with_the_default_blueprint(recorded_rrd, tmp_path):
+    if not CHROMIUM.is_file():
+        pytest.skip(f"{CHROMIUM} is missing: apt-get install chromium (Debian) to run the viewer test")
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright drives the headless Chromium")
+
+    outside: list[str] = []
+
+    def loopback_only(route):  # the test and the viewer never reach the network
+        host = route.request.url.split("/")[2].split(":")[0] if "://" in route.request.url else ""
+        if route.request.url.startswith(("data:", "blob:")) or host in ("127.0.0.1", "localhost"):
+            route.continue_()
+        else:
+            outside.append(route.request.url)
+            route.abort()
+
+    SCREENSHOT.parent.mkdir(exist_ok=True)
+    with viewer.serve_web(recorded_rrd) as web, sync_api.sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            str(tmp_path / "chromium-profile"),
+            executable_path=str(CHROMIUM),
+            args=CHROMIUM_ARGS,
+            headless=True,
+            viewport={"width": 1600, "height": 1000},
+        )
+        try:
+            context.route("**/*", loopback_only)
+            page = context.new_page()
+            console: list[str] = []
+            page.on("console", lambda message: console.append(message.text))
+            page.goto(web.url, wait_until="load", timeout=120_000)
+            deadline = time.monotonic() + 240
+            found: dict = {}
+            while time.monotonic() < deadline:
+                time.sleep(3)
+                png = page.screenshot()
+                found = series_pixels(png)
+                if sum(n > 150 for n in found.values()) >= 4:  # four series colours drawn as plot lines
+                    break
+            time.sleep(5)  # let the last frames of the layout settle
+            png = page.screenshot(path=str(SCREENSHOT))
+            found = series_pixels(png)
+        finally:
+            context.close()
+    drawn = sum(n > 150 for n in found.values())
+    assert drawn >= 4, (
+        f"the viewer did not draw the recording (series colours {found}, {distinct_colours(png)} distinct colours); "
+        f"screenshot in {SCREENSHOT}; console: {console[-10:]}"
+    )
+    assert distinct_colours(png) > 50, f"a nearly uniform page: see {SCREENSHOT}"
+    print(f"viewer screenshot: {SCREENSHOT}; blocked requests to the outside: {outside}")
