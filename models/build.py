@@ -93,7 +93,7 @@ def build_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path |
     with tempfile.TemporaryDirectory(prefix=f"{plant}_fmi{fmi_version}_") as work:
         root = Path(work)
         sources = root / "sources"
-        c_files = stage_sources(plant, fmi_version, sources)
+        c_files = _stage_sources(plant, description, sources)
         library = root / "binaries" / platform_dir / f"{description.model_identifier}{suffix}"
         library.parent.mkdir(parents=True)
         _compile(compiler, sources, c_files, library, f"{plant} (FMI {fmi_version}.0)")
@@ -122,16 +122,15 @@ def find_compiler() -> list[str]:
     )
 
 
-def stage_sources(plant: str, fmi_version: int, dest: Path) -> list[str]:
+def _stage_sources(plant: str, description: codegen.Description, dest: Path) -> list[str]:
     """Copy the plant, the shared FMI glue and the FMI headers into `dest` (one flat folder) and write
     the generated headers there; return the names of the C files to compile."""
-    _check_arguments(plant, fmi_version)
+    fmi_version = description.fmi_version
     dest.mkdir(parents=True, exist_ok=True)
     plant_dir = _PACKAGE / plant
     for path in source_files(plant, fmi_version):
         if path.suffix in (".c", ".h", ".csv"):
             shutil.copy2(path, dest / path.name)
-    description = _description(plant, fmi_version)
     (dest / "model_variables.h").write_text(
         codegen.variables_header(description, f"{plant}/modelDescription.fmi{fmi_version}.xml")
     )

@@ -94,7 +94,7 @@
     </ScalarVariable>
     <!-- 12 -->
     <ScalarVariable name="static_current" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="Breakaway (static) friction level of the physical model, as a current; must be >= coulomb_current">
-      <Real unit="A" start="0.36" min="0"/>
+      <Real unit="A" start="0.3" min="0"/>
     </ScalarVariable>
     <!-- 13 -->
     <ScalarVariable name="cogging_scale" valueReference="25" causality="parameter" variability="fixed" initial="exact" description="Scale of the cogging table (0: no cogging)">

@@ -58,7 +58,7 @@
     <Float64 name="damping" valueReference="21" causality="parameter" variability="fixed" initial="exact" unit="N.s/m" start="92.5" min="0" description="Viscous damping"/>
     <Float64 name="force_constant" valueReference="22" causality="parameter" variability="fixed" initial="exact" unit="N/A" start="20.93" min="1e-06" description="Motor force constant"/>
     <Float64 name="coulomb_current" valueReference="23" causality="parameter" variability="fixed" initial="exact" unit="A" start="0.3" min="0" description="Coulomb (kinetic) friction level, as a current"/>
-    <Float64 name="static_current" valueReference="24" causality="parameter" variability="fixed" initial="exact" unit="A" start="0.36" min="0" description="Breakaway (static) friction level of the physical model, as a current; must be >= coulomb_current"/>
+    <Float64 name="static_current" valueReference="24" causality="parameter" variability="fixed" initial="exact" unit="A" start="0.3" min="0" description="Breakaway (static) friction level of the physical model, as a current; must be >= coulomb_current"/>
     <Float64 name="cogging_scale" valueReference="25" causality="parameter" variability="fixed" initial="exact" start="1" min="0" description="Scale of the cogging table (0: no cogging)"/>
     <Float64 name="cogging_period" valueReference="26" causality="parameter" variability="fixed" initial="exact" unit="m" start="0.03" min="1e-06" description="Cogging period (magnet pole pitch); the table is stretched to it"/>
     <Float64 name="initial_position" valueReference="27" causality="parameter" variability="fixed" initial="exact" unit="m" start="0" description="Position at the start, at rest"/>

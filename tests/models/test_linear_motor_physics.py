@@ -10,7 +10,7 @@ from linear_motor_harness import VERSIONS, table_cogging
 from scipy.linalg import expm
 
 MASS, DAMPING, KF = 5.0, 92.5, 20.93
-COULOMB, STATIC = 0.30, 0.36
+COULOMB, STATIC = 0.30, 0.30
 
 
 def zoh(h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -75,10 +75,11 @@ def test_steps_shorter_than_and_not_multiples_of_the_internal_step_end_exactly(s
 
 @pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("x0", [0.0, 0.2, -0.0137])
-def test_physical_friction_holds_any_current_inside_the_static_band(sim, version, x0):
+@pytest.mark.parametrize("static", [STATIC, 0.36])
+def test_physical_friction_holds_any_current_inside_the_static_band(sim, version, x0, static):
     cog = table_cogging(x0)
-    for u in np.linspace(-STATIC - cog, STATIC - cog, 9)[1:-1]:
-        s = sim(version, initial_position=x0)
+    for u in np.linspace(-static - cog, static - cog, 9)[1:-1]:
+        s = sim(version, initial_position=x0, static_current=static)
         rows = s.run([u] * 100, 0.01)
         positions = np.array([r[0] for r in rows])
         assert np.max(np.abs(positions - x0)) <= 1e-12, f"u = {u}: moved by {np.max(np.abs(positions - x0)):.3e} m"
@@ -89,18 +90,20 @@ def test_physical_friction_holds_any_current_inside_the_static_band(sim, version
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-def test_physical_friction_breaks_away_just_above_the_static_band(sim, version):
+@pytest.mark.parametrize("static", [STATIC, 0.36])
+def test_physical_friction_breaks_away_just_above_the_static_band(sim, version, static):
     cog = table_cogging(0.0)
-    for u, sign in ((STATIC - cog + 0.01, 1.0), (-STATIC - cog - 0.01, -1.0)):
-        s = sim(version)
+    for u, sign in ((static - cog + 0.01, 1.0), (-static - cog - 0.01, -1.0)):
+        s = sim(version, static_current=static)
         rows = s.run([u] * 20, 0.01)
         assert sign * rows[-1][0] > 1e-5, f"u = {u}: position {rows[-1][0]} after 0.2 s"
         assert not rows[-1][4]
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-def test_physical_friction_stops_without_sign_chattering(sim, version):
-    s = sim(version)
+@pytest.mark.parametrize("static", [STATIC, 0.36])
+def test_physical_friction_stops_without_sign_chattering(sim, version, static):
+    s = sim(version, static_current=static)
     s.run([1.0] * 30, 0.01)  # accelerate for 0.3 s
     rows = s.run([0.05] * 1000, 0.001)  # coast to rest and stay: 0.05 A is inside the band
     velocities = np.array([r[1] for r in rows])
