@@ -15,13 +15,15 @@ How it is solved (``backend``):
   monotone in N, at N = max(K*, N_min) it is the answer. Only when a bound binds is the exact
   condensed QP solved (DAQP), with a search over N (hint from the previous sample, then bisection).
 - ``daqp``: the same search, every probe an exact DAQP solve.
-- ``osqp``: every probe an OSQP solve of the fixed-structure sparse QP (see :class:`SparseOSQP`);
+- ``osqp``: every probe an OSQP solve of one fixed-structure condensed QP holding the terminal rows
+  of every N (a new N only switches bounds; see :class:`controller.qp.OSQPProblem`);
   OSQP's active set is then solved exactly and kept only with a KKT certificate, else (and when
   OSQP reports infeasibility) the probe is decided by DAQP, so that the chosen N never depends on
   ADMM tolerances.
 
-When no N up to N_max is feasible, or the target itself violates a bound, the fallback is the
-least-violation plan: at N = N_max, minimise the terminal output error
+When the set point is outside the output bounds, Problem D is solved for the set point clipped
+into them. When no N up to N_max is feasible, or the target still violates a bound (e.g. u_ref
+outside the input bounds), the fallback is the least-violation plan: at N = N_max, minimise the terminal output error
 sum_{k=Nmax}^{Nmax+n-1} |y_k - y_ref|^2 (plus 1e-8 times the energy) subject to all bounds;
 when even the bounds cannot be met, the least-norm plan at N_max with its inputs clipped to the
 bounds. The status says which.
@@ -34,10 +36,11 @@ import numpy as np
 from .errors import ModelError
 from .model import AugmentedModel, observability_matrix
 from .prediction import Bounds, HorizonMaps, Layout, horizon_maps
-from .qp import DenseQP, FEAS_TOL, SparseOSQP, kkt_refine
+from .qp import DenseQP, FEAS_TOL, OSQPProblem, kkt_refine
 from .target import TargetCalculator
 
 __all__ = ["EnergyOptimalPlanner", "STATUS_OPTIMAL", "STATUS_TIME_OPTIMAL", "STATUS_FALLBACK_TARGET",
+           "STATUS_FALLBACK_CLIPPED_TARGET",
            "STATUS_FALLBACK_INFEASIBLE", "STATUS_FALLBACK_CLIPPED"]
 
 STATUS_OPTIMAL = "optimal"
@@ -45,6 +48,8 @@ STATUS_OPTIMAL = "optimal"
 STATUS_TIME_OPTIMAL = "time-optimal"
 """The requested time is too short: N > max(K*, N_min) is the smallest feasible horizon (achieved
 motion time N dt), energy-optimal for that N."""
+STATUS_FALLBACK_CLIPPED_TARGET = "fallback: set point outside the output bounds, clipped to them"
+"""y_ref is outside [y_min, y_max]: Problem D is solved for the nearest admissible set point."""
 STATUS_FALLBACK_TARGET = "fallback: target outside bounds, least-violation plan"
 STATUS_FALLBACK_INFEASIBLE = "fallback: no feasible N <= N_max, least-violation plan"
 STATUS_FALLBACK_CLIPPED = "fallback: bounds cannot be met, clipped least-norm plan at N_max"
@@ -87,9 +92,7 @@ class EnergyOptimalPlanner:
         self._fallback_qp: DenseQP | None = None
         self._osqp = None
         if backend == "osqp":
-            W = np.kron(np.eye(n_max), R)
-            self._osqp = SparseOSQP(aug, bounds, n_max, P_u=2.0 * W, P_x=None, terminal=True,
-                                    warm_start=warm_start, rebuild=rebuild)
+            self._setup_osqp(warm_start, rebuild)
 
     # ----------------------------------------------------------------- preparation
     def _prepare(self, N: int) -> _Horizon:
@@ -167,10 +170,13 @@ class EnergyOptimalPlanner:
     def _search(self, v: np.ndarray, N0: int):
         self.qps = 0
         self.iters = 0
+        clipped = False
         if not self.target_ok(v):
-            self._hint = None
-            plan, status = self._fallback(v, STATUS_FALLBACK_TARGET)
-            return plan, self.n_max, status, self.qps, self.iters
+            v, clipped = self._clip_set_point(v)
+            if not clipped or not self.target_ok(v):
+                self._hint = None
+                plan, status = self._fallback(v, STATUS_FALLBACK_TARGET)
+                return plan, self.n_max, status, self.qps, self.iters
         found: dict[int, np.ndarray] = {}
 
         def feasible(N: int) -> bool:
@@ -209,7 +215,36 @@ class EnergyOptimalPlanner:
             plan, status = self._fallback(v, STATUS_FALLBACK_INFEASIBLE)
             return plan, self.n_max, status, self.qps, self.iters
         self._hint = best - 1 if best > N0 else None
-        return found[best], best, (STATUS_OPTIMAL if best == N0 else STATUS_TIME_OPTIMAL), self.qps, self.iters
+        if clipped:
+            status = STATUS_FALLBACK_CLIPPED_TARGET
+        else:
+            status = STATUS_OPTIMAL if best == N0 else STATUS_TIME_OPTIMAL
+        return found[best], best, status, self.qps, self.iters
+
+    def _clip_set_point(self, v: np.ndarray) -> tuple[np.ndarray, bool]:
+        """A copy of v with y_ref clipped into the output bounds (only when the bounds are on y)."""
+        b = self.bounds
+        if b.F is not None:
+            return v, False
+        sl = self.layout.sl_r
+        y_ref = v[sl]
+        if self.aug.nd:
+            shift = self.aug.Cd @ (self.layout.dsel @ v)
+        else:
+            shift = 0.0
+        clipped = np.clip(y_ref, b.lo_y - shift, b.hi_y - shift) if np.ndim(shift) else np.clip(y_ref, b.lo_y, b.hi_y)
+        if np.array_equal(clipped, y_ref):
+            return v, False
+        w = v.copy()
+        w[sl] = clipped
+        return w, True
+
+    def feasible(self, v: np.ndarray, N: int) -> bool:
+        """Exact feasibility of Problem C at horizon N for sample vector v (target check and DAQP)."""
+        if not self.target_ok(v):
+            return False
+        self.qps = self.iters = 0
+        return self._probe_daqp(self.horizons[N], v) is not None
 
     def _probe(self, N: int, v: np.ndarray) -> np.ndarray | None:
         """The plan of Problem C at horizon N, or None when it is infeasible (exact decision)."""
@@ -234,29 +269,63 @@ class EnergyOptimalPlanner:
             return None
         return h.planV @ v + h.planU @ res.x
 
+    def _setup_osqp(self, warm_start: bool, rebuild: bool) -> None:
+        """One condensed QP over all N_max inputs with the rows of every horizon:
+        con rows (E u_k, outputs k = 1..Nmax), when E != I identity rows u_k (for u_k = u_ref), and
+        terminal rows x_k, k = 1..Nmax; a horizon N only switches bounds (u_k = u_ref for k >= N,
+        x_N = x_ref)."""
+        h = self.horizons[self.n_max]
+        nv, n, m, n_max = self.layout.nv, self.n, self.m, self.n_max
+        nU = n_max * m
+        term_U = h.maps.x_all[1:, :, nv:].reshape(n_max * n, nU)
+        self._term_V = np.ascontiguousarray(h.maps.x_all[1:, :, :nv].reshape(n_max * n, nv))
+        blocks = [h.conU]
+        self._merge_ueq = self.bounds.e_is_identity
+        if not self._merge_ueq:
+            blocks.append(np.eye(nU))
+        blocks.append(term_U)
+        A = np.vstack(blocks)
+        n_con = h.conU.shape[0]
+        self._osqp_rows = {
+            "con": np.arange(n_con),
+            "ueq": np.arange(n_con, n_con + (0 if self._merge_ueq else nU)),
+            "term": n_con + (0 if self._merge_ueq else nU),
+        }
+        l = np.full(A.shape[0], -np.inf)
+        u = np.full(A.shape[0], np.inf)
+        l[:n_con], u[:n_con] = h.maps.lo, h.maps.hi
+        self._osqp = OSQPProblem(2.0 * np.kron(np.eye(n_max), self.R), A, l, u, warm_start=warm_start, rebuild=rebuild)
+
     def _probe_osqp(self, h: _Horizon, v: np.ndarray) -> np.ndarray | None:
         """OSQP solve at N, refined exactly on its active set; None = let DAQP decide."""
-        sl = self.layout
-        x_hat, d_hat = v[:self.n], v[self.n:sl.na]
-        x_ref, u_ref = h.maps.x_ref @ v, h.maps.u_ref @ v
-        qp = self._osqp
-        qp.set_vectors(x_hat, d_hat, h.N, x_ref, u_ref)
-        z, y, status, iters, _ = qp.solve()
+        qp, hm = self._osqp, self.horizons[self.n_max]
+        n, m, N = self.n, self.m, h.N
+        n_con = hm.conU.shape[0]
+        l, u = qp.l, qp.u
+        l[:] = qp.l0
+        u[:] = qp.u0
+        shift = hm.conV @ v
+        l[:n_con] -= shift
+        u[:n_con] -= shift
+        u_ref = h.maps.u_ref @ v
+        tail = np.tile(u_ref, self.n_max - N)
+        start = 0 if self._merge_ueq else self._osqp_rows["ueq"][0]
+        l[start + N * m:start + self.n_max * m] = tail
+        u[start + N * m:start + self.n_max * m] = tail
+        t0 = self._osqp_rows["term"] + (N - 1) * n
+        x_term = h.maps.x_ref @ v - self._term_V[(N - 1) * n:N * n] @ v
+        l[t0:t0 + n] = x_term
+        u[t0:t0 + n] = x_term
+        z, y, status, iters = qp.solve()
         self.qps += 1
         self.iters += iters
         if status not in (1, 2):  # solved / solved inaccurate; infeasible etc. -> exact check
             return None
-        qu = self.bounds.qu
-        act_hi = np.zeros(h.conU.shape[0], dtype=bool)
-        act_lo = np.zeros_like(act_hi)
-        a_hi, a_lo = qp.active_sets(z, y, qp.rows["uin"])
-        act_hi[:self.n_max * qu], act_lo[:self.n_max * qu] = a_hi, a_lo
-        a_hi, a_lo = qp.active_sets(z, y, qp.rows["out"])
-        act_hi[self.n_max * qu:], act_lo[self.n_max * qu:] = a_hi, a_lo
         rows = h.in_rows
+        act_hi, act_lo = qp.active_sets(z, y, rows)
         conV_v = h.conV[rows] @ v
         U = kkt_refine(h.Hinv, h.f0, h.Gamma, h.G @ v, h.conU[rows], h.maps.lo[rows] - conV_v,
-                       h.maps.hi[rows] - conV_v, act_hi[rows], act_lo[rows])
+                       h.maps.hi[rows] - conV_v, act_hi, act_lo)
         return U
 
     def _fallback(self, v: np.ndarray, status: str) -> tuple[np.ndarray, str]:

@@ -39,6 +39,8 @@ def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndar
         else:
             arr = arr.reshape(1, -1)
     expected = tuple(arr.shape[i] if s is None else s for i, s in enumerate(shape))
+    if arr.ndim == 2 and arr.shape != expected and all(s is None or s == d for s, d in zip(shape, arr.T.shape)):
+        expected = arr.T.shape  # most likely transposed: say which shape was meant
     if arr.ndim != 2 or arr.shape != expected:
         raise ShapeError(f"{name}: expected {expected} but found {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -6,7 +6,7 @@ the augmented dynamics from (x^, d^), bounds on E u_k and on y_k (or F x_k) for 
 
 Backends as for EOMPC: ``fast`` = the unconstrained optimum (one prepared matrix on the sample
 vector) when it satisfies every bound, else the exact condensed QP by DAQP (set up once, only f and
-the bounds change); ``daqp`` = always DAQP; ``osqp`` = OSQP on the sparse QP, refined exactly on its
+the bounds change); ``daqp`` = always DAQP; ``osqp`` = OSQP on the same condensed QP (set up once), refined exactly on its
 active set with a KKT certificate, else decided by DAQP. When the bounds cannot be met (e.g. the
 estimate is already outside an output bound) the fallback is the unconstrained plan with its inputs
 clipped to the bounds.
@@ -18,7 +18,7 @@ import numpy as np
 
 from .model import AugmentedModel
 from .prediction import Bounds, Layout, horizon_maps
-from .qp import DenseQP, SparseOSQP, kkt_refine
+from .qp import DenseQP, OSQPProblem, kkt_refine
 from .target import TargetCalculator
 
 __all__ = ["OffsetFreeMPCPlanner", "STATUS_MPC_OPTIMAL", "STATUS_MPC_FALLBACK"]
@@ -75,11 +75,7 @@ class OffsetFreeMPCPlanner:
         self.qp = DenseQP(H, conU[gen], np.zeros(n_simple + gen.size, dtype=np.int32), rebuild=rebuild)
         self._osqp = None
         if backend == "osqp":
-            C = plant.C
-            P_x = np.kron(np.diag(np.r_[np.ones(n_max), 0.0]), 2.0 * C.T @ Qy @ C)
-            self._osqp = SparseOSQP(aug, bounds, n_max, P_u=2.0 * Wu, P_x=P_x, terminal=False,
-                                    warm_start=warm_start, rebuild=rebuild)
-            self._Ru, self._Qy = Ru, Qy
+            self._osqp = OSQPProblem(H, conU, maps.lo, maps.hi, warm_start=warm_start, rebuild=rebuild)
 
     def plan(self, v: np.ndarray, k_star: int) -> tuple[np.ndarray, int, str, int, int]:
         """(plan vector [u_plan; y_plan], N_max, status, QPs solved, solver iterations)."""
@@ -105,26 +101,17 @@ class OffsetFreeMPCPlanner:
         return self.planV @ v + self.planU @ U, self.n_max, STATUS_MPC_FALLBACK, qps, iters
 
     def _solve_osqp(self, v: np.ndarray):
-        n, na, n_max = self.n, self.layout.na, self.n_max
-        x_hat, d_hat = v[:n], v[n:na]
-        y_ref = v[self.layout.sl_r]
-        u_ref = self.maps.u_ref @ v
         qp = self._osqp
-        C, Qy = self.aug.plant.C, self._Qy
-        qx = 2.0 * C.T @ Qy @ (self.aug.Cd @ d_hat - y_ref)
-        qp.q[:n_max * n] = np.tile(qx, n_max)
-        qp.q[n_max * n:qp.nx] = 0.0
-        qp.q[qp.nx:] = np.tile(-2.0 * self._Ru @ u_ref, n_max)
-        qp.set_vectors(x_hat, d_hat, None, None, None)
-        z, y, status, iters, _ = qp.solve()
+        shift = self.conV @ v
+        np.subtract(qp.l0, shift, out=qp.l)
+        np.subtract(qp.u0, shift, out=qp.u)
+        f = self.Fmap @ v
+        qp.q[:] = f
+        z, y, status, iters = qp.solve()
         if status not in (1, 2):
             return None, iters
-        qu = self.bounds.qu
-        a_hi = np.zeros(self.conU.shape[0], dtype=bool)
-        a_lo = np.zeros_like(a_hi)
-        a_hi[:n_max * qu], a_lo[:n_max * qu] = qp.active_sets(z, y, qp.rows["uin"])
-        a_hi[n_max * qu:], a_lo[n_max * qu:] = qp.active_sets(z, y, qp.rows["out"])
-        conV_v = self.conV @ v
-        U = kkt_refine(self.Hinv, self.Fmap @ v, np.zeros((0, n_max * self.m)), np.zeros(0), self.conU,
-                       self.maps.lo - conV_v, self.maps.hi - conV_v, a_hi, a_lo)
+        rows = np.arange(self.conU.shape[0])
+        a_hi, a_lo = qp.active_sets(z, y, rows)
+        U = kkt_refine(self.Hinv, f, np.zeros((0, self.n_max * self.m)), np.zeros(0), self.conU,
+                       qp.l, qp.u, a_hi, a_lo)
         return U, iters

@@ -96,7 +96,8 @@ class HorizonMaps:
 
     ``plan`` rows: u_0..u_(Nmax-1) (Nmax m) then y_0..y_Nmax ((Nmax+1) p), u_k = u_ref for k >= N.
     ``con`` rows: E u_k for k = 0..Nmax-1, then F x_k (or y_k) for k = 1..Nmax, with bounds lo, hi.
-    ``xN``: the state x_N; ``x_ref``: the target state (Eq. 5) on v.
+    ``xN``: the state x_N; ``x_all``: the states x_0..x_Nmax (Nmax + 1, n, columns);
+    ``x_ref``, ``u_ref``: the target (Eq. 5) on v.
     """
 
     N: int
@@ -105,6 +106,7 @@ class HorizonMaps:
     lo: np.ndarray
     hi: np.ndarray
     xN: np.ndarray
+    x_all: np.ndarray
     x_ref: np.ndarray
     u_ref: np.ndarray
     #: index of the constraint rows that depend on U (inputs k < N, outputs k = 1..N-1)
@@ -170,6 +172,6 @@ def horizon_maps(
     free += [n_max * qu + np.arange((k - 1) * qy, k * qy) for k in range(1, last_free_output + 1)]
     free_rows = np.concatenate(free) if free else np.zeros(0, dtype=int)
     return HorizonMaps(
-        N=N, plan=plan, con=con, lo=lo, hi=hi, xN=x_maps[min(N, n_max)], x_ref=x_ref_v, u_ref=u_ref_v,
+        N=N, plan=plan, con=con, lo=lo, hi=hi, xN=x_maps[min(N, n_max)], x_all=np.stack(x_maps), x_ref=x_ref_v, u_ref=u_ref_v,
         free_rows=free_rows,
     )

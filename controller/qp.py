@@ -4,8 +4,10 @@
     minimize 1/2 U' H U + f' U  s.t.  bl <= [U; A U] <= bu  (rows with ``sense`` 5 are equalities),
 set up once (its factorisation is kept) and then only ``f`` and the bounds change per solve.
 
-``SparseOSQP``: OSQP on the sparse (state and input) formulation, set up once with the
-structure of every horizon N at the same time; a sample changes only ``q``, ``l`` and ``u``.
+``OSQPProblem``: OSQP on the condensed QP, set up once with the structure of every horizon N at the
+same time; a sample changes only ``q``, ``l`` and ``u``. (The sparse state-and-input formulation
+was tried first: OSQP needed thousands of iterations on it for this long-horizon integrating plant,
+the condensed one converges in about a hundred.)
 OSQP's answer is made exact by :func:`kkt_refine`: the active set OSQP identifies is solved exactly
 and accepted only with a primal and dual (KKT) certificate; otherwise the caller asks DAQP.
 """
@@ -19,7 +21,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-__all__ = ["DenseQP", "QPResult", "SparseOSQP", "kkt_refine", "FEAS_TOL", "DAQP_PRIMAL_TOL"]
+__all__ = ["DenseQP", "QPResult", "OSQPProblem", "kkt_refine", "FEAS_TOL", "DAQP_PRIMAL_TOL"]
 
 FEAS_TOL = 1e-9
 """Absolute tolerance (constraint units: A, m) of every feasibility certificate in this package."""
@@ -118,113 +120,54 @@ def kkt_refine(
     return U
 
 
-class SparseOSQP:
-    """OSQP on the sparse formulation over z = [x_0..x_Nmax (n each), u_0..u_(Nmax-1) (m each)].
+class OSQPProblem:
+    """OSQP on a condensed QP of fixed structure: minimise 1/2 U'PU + q'U s.t. l <= A U <= u.
 
-    Constraint rows (fixed for the controller's life):
-      dyn:  x_0 = x^ ; x_(k+1) - A x_k - B u_k = Bd d^        (equalities on vectors)
-      uin:  E u_k in [u_min, u_max]; with E = I also u_k = u_ref for k >= N (bounds switched)
-      ueq:  (E != I only) u_k in [-inf, inf] or [u_ref, u_ref]
-      out:  C x_k (or F x_k) in bounds, k = 1..Nmax (output bounds shifted by Cd d^)
-      term: x_k, k = 1..Nmax, in [x_ref, x_ref] for k = N and [-inf, inf] otherwise (EOMPC only)
-    A new horizon, estimate or target changes only ``l``/``u`` (and ``q`` for the MPC), so the KKT
-    factorisation is never redone for them (``rho_is_vec`` is off: switching a row between
-    equality and inequality would otherwise change rho and refactorise).
+    The planners set it up once with every row any horizon needs (see :mod:`controller.eompc`:
+    the terminal rows of every N are present, their bounds switched between equality and +-inf);
+    a sample changes only ``q``, ``l`` and ``u``: P, A and their sparsity never change, so OSQP's
+    symbolic factorisation is done once. Note: OSQP keeps a per-row step size (``rho_is_vec``) and
+    refactorises its KKT matrix numerically when a row switches between equality and inequality,
+    i.e. when N changes; with one scalar rho (no refactorisation at all) it needed 500 to 4000+
+    iterations instead of about 60 on the paper scenario, so the per-row rho is kept.
+    ``rebuild=True`` sets the solver up again at every solve (the naive baseline).
     """
 
-    def __init__(self, aug, bounds, n_max: int, P_u: np.ndarray, P_x: np.ndarray | None, terminal: bool,
-                 warm_start: bool, rebuild: bool) -> None:
-        plant = aug.plant
-        n, m, p, nd = plant.n, plant.m, plant.p, aug.nd
-        self.n, self.m, self.p, self.nd, self.n_max = n, m, p, nd, n_max
-        self.aug, self.bounds, self.terminal = aug, bounds, terminal
-        nx, nu = (n_max + 1) * n, n_max * m
-        self.nx, self.nu = nx, nu
-        I_N = sp.eye(n_max, format="csc")
-        # dynamics
-        Ax = sp.kron(sp.eye(n_max + 1), -sp.eye(n)) + sp.kron(sp.eye(n_max + 1, k=-1), sp.csc_matrix(plant.A))
-        Bu = sp.kron(sp.vstack([sp.csc_matrix((1, n_max)), I_N]), sp.csc_matrix(plant.B))
-        dyn = sp.hstack([Ax, Bu])
-        rows = [dyn]
-        sizes = {"dyn": dyn.shape[0]}
-        uin = sp.hstack([sp.csc_matrix((n_max * bounds.qu, nx)), sp.kron(I_N, sp.csc_matrix(bounds.E))])
-        rows.append(uin)
-        sizes["uin"] = uin.shape[0]
-        self.merge_ueq = bounds.e_is_identity
-        if terminal and not self.merge_ueq:
-            ueq = sp.hstack([sp.csc_matrix((nu, nx)), sp.eye(nu)])
-            rows.append(ueq)
-            sizes["ueq"] = nu
-        sel = sp.csc_matrix(plant.C if bounds.F is None else bounds.F)
-        out = sp.hstack([sp.kron(sp.hstack([sp.csc_matrix((n_max, 1)), I_N]), sel), sp.csc_matrix((n_max * bounds.qy, nu))])
-        rows.append(out)
-        sizes["out"] = out.shape[0]
-        if terminal:
-            term = sp.hstack([sp.csc_matrix((n_max * n, n)), sp.eye(n_max * n), sp.csc_matrix((n_max * n, nu))])
-            rows.append(term)
-            sizes["term"] = term.shape[0]
-        self.A = sp.vstack(rows, format="csc")
-        offsets, start = {}, 0
-        for key, size in sizes.items():
-            offsets[key] = slice(start, start + size)
-            start += size
-        self.rows = offsets
-        self.P = sp.block_diag([sp.csc_matrix(P_x) if P_x is not None else sp.csc_matrix((nx, nx)),
-                                sp.csc_matrix(P_u)], format="csc")
-        self.P = sp.triu(self.P, format="csc")
-        self.q = np.zeros(nx + nu)
-        self.l = np.full(self.A.shape[0], -np.inf)
-        self.u = np.full(self.A.shape[0], np.inf)
-        self.l[offsets["uin"]] = np.tile(bounds.lo_u, n_max)
-        self.u[offsets["uin"]] = np.tile(bounds.hi_u, n_max)
-        self.l[offsets["out"]] = np.tile(bounds.lo_y, n_max)
-        self.u[offsets["out"]] = np.tile(bounds.hi_y, n_max)
-        self._l0, self._u0 = self.l.copy(), self.u.copy()
+    def __init__(self, P: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray, *, warm_start: bool,
+                 rebuild: bool) -> None:
+        self.P = sp.triu(sp.csc_matrix(P), format="csc")
+        self.A = sp.csc_matrix(A)
+        self.A_dense = np.ascontiguousarray(A)
+        self.q = np.zeros(P.shape[0])
+        self.l0, self.u0 = np.array(l, dtype=float), np.array(u, dtype=float)
+        self.l, self.u = self.l0.copy(), self.u0.copy()
         self.settings = dict(
-            verbose=False, polishing=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=20000,
-            rho_is_vec=False, adaptive_rho=True, warm_starting=warm_start, check_termination=10,
+            verbose=False, polishing=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, rho=0.1,
+            rho_is_vec=True, adaptive_rho=True, warm_starting=warm_start, check_termination=10,
         )
         self.rebuild = rebuild
         self._solver: osqp.OSQP | None = None
+        self.rho_updates = 0
 
-    def set_vectors(self, x_hat: np.ndarray, d_hat: np.ndarray, N: int | None, x_ref: np.ndarray | None,
-                    u_ref: np.ndarray | None) -> None:
-        """Bounds for the current estimate and, for EOMPC, the horizon N and target (x_ref, u_ref)."""
-        n, m, n_max = self.n, self.m, self.n_max
-        l, u = self.l, self.u
-        l[:] = self._l0
-        u[:] = self._u0
-        dyn = self.rows["dyn"]
-        rhs = np.concatenate([-x_hat, np.tile(-(self.aug.Bd @ d_hat), n_max)])
-        l[dyn] = rhs
-        u[dyn] = rhs
-        if self.nd and self.bounds.F is None:
-            shift = np.tile(self.aug.Cd @ d_hat, n_max)
-            l[self.rows["out"]] -= shift
-            u[self.rows["out"]] -= shift
-        if self.terminal:
-            key = "uin" if self.merge_ueq else "ueq"
-            s = self.rows[key]
-            tail = np.tile(u_ref, n_max - N)
-            l[s.start + N * m:s.stop] = tail
-            u[s.start + N * m:s.stop] = tail
-            t = self.rows["term"]
-            l[t.start + (N - 1) * n:t.start + N * n] = x_ref
-            u[t.start + (N - 1) * n:t.start + N * n] = x_ref
-
-    def solve(self):
-        """Solve with the current vectors; returns (primal z, duals y, status_val, iterations)."""
+    def solve(self) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """Solve with the current q, l, u; returns (U, duals y, status_val, iterations)."""
+        l = np.maximum(self.l, -OSQP_INFTY)
+        u = np.minimum(self.u, OSQP_INFTY)
         if self._solver is None or self.rebuild:
             solver = osqp.OSQP()
-            solver.setup(self.P, self.q, self.A, self.l, self.u, **self.settings)
+            solver.setup(self.P, self.q, self.A, l, u, **self.settings)
             self._solver = solver
         else:
-            self._solver.update(q=self.q, l=self.l, u=self.u)
+            self._solver.update(q=self.q, l=l, u=u)
         res = self._solver.solve(raise_error=False)
-        return res.x, res.y, int(res.info.status_val), int(res.info.iter), int(res.info.rho_updates)
+        self.rho_updates += int(res.info.rho_updates)
+        return res.x, res.y, int(res.info.status_val), int(res.info.iter)
 
-    def active_sets(self, z: np.ndarray, y: np.ndarray, rows: slice) -> tuple[np.ndarray, np.ndarray]:
-        """OSQP's guess of active upper/lower bounds in ``rows`` (the rule of OSQP's own polish)."""
-        Az = self.A[rows] @ z
+    def active_sets(self, U: np.ndarray, y: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """OSQP's guess of the rows at their upper / lower bound (the rule of OSQP's own polish)."""
+        AU = self.A_dense[rows] @ U
         yr = y[rows]
-        return (self.u[rows] - Az) < yr, (Az - self.l[rows]) < -yr
+        return (self.u[rows] - AU) < yr, (AU - self.l[rows]) < -yr
+
+
+OSQP_INFTY = 1e30
