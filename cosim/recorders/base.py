@@ -2,8 +2,8 @@
 
 A recorder receives one `Signals` per control sample and writes it to a log file. To stay cheap in
 the stepping loop it only copies the numbers into preallocated arrays; every `FLUSH_PERIOD_S`
-simulated seconds the batch is encoded and written at once, and the file is flushed, so that a
-process that dies loses at most one batch.
+simulated seconds the batch is encoded and written at once and handed to the operating system, so
+that a process that dies loses at most the batch in progress.
 """
 
 from __future__ import annotations

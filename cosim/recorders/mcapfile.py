@@ -11,8 +11,8 @@ log_time = publish_time = simulated time in ns):
 - `/run_info` (first message) and `/summary` (last message: summary, error, samples); the run info
   is also the file's `run_info` metadata record.
 
-Scalars are written with `repr`, which reads back as the same float64; NaN (a signal that is absent)
-is written as null. Plans are written with 9 decimals (nm, nA).
+Scalars are written with 17 significant digits, which read back as the same float64; NaN (a signal
+that is absent) is written as null. Plans are written with 9 decimals (nm, nA).
 
 The file is written by a small chunk writer (records of the `mcap` package, messages packed per
 batch): the `mcap` Writer costs about 3 us per message, and six messages per sample are too many for
@@ -104,12 +104,12 @@ def _schema(title: str, properties: dict[str, dict]) -> bytes:
 
 def _schemas(info: RunInfo) -> dict[str, tuple[str, bytes]]:
     """Schema name and JSON schema of every topic."""
-    out = {
-        topic: (f"cosim{topic.replace('/', '.')}", _schema(topic, {key: {**_NUMBER, "description": unit} for key, _, unit in keys}))
-        for topic, keys in TOPICS.items()
-    }
-    name, data = out["/solver"]
-    out["/solver"] = (name, data.replace(b'"properties": {', b'"properties": {"status": {"type": "string"}, ', 1))
+    out = {}
+    for topic, keys in TOPICS.items():
+        properties = {key: {**_NUMBER, "description": unit} for key, _, unit in keys}
+        if topic == "/solver":
+            properties["status"] = {"type": "string", "description": "the controller's status of this step"}
+        out[topic] = (f"cosim{topic.replace('/', '.')}", _schema(topic, properties))
     plan_array = {"type": "array", "items": _NUMBER}
     out["/plan"] = (
         "cosim.plan",
@@ -130,7 +130,7 @@ def _schemas(info: RunInfo) -> dict[str, tuple[str, bytes]]:
 def _null_nonfinite(text: str) -> str:
     """JSON has no NaN or inf: write them as null.
 
-    Safe on the formatted templates only: their keys hold no "nan" or "inf", so only the %r of a
+    Safe on the formatted templates only: their keys hold no "nan" or "inf", so only the %.17g of a
     non-finite float does.
     """
     if "nan" in text:
@@ -154,6 +154,27 @@ _DECIMALS_2 = _words([f"{i:02}, ".encode() for i in range(100)])
 _NULL = _words([b"    ", b"    ", b"  nu", b"ll, "])
 
 
+def _fixed_words(values: np.ndarray) -> np.ndarray | None:
+    """The 16-byte texts of `values` (m, k) as (m, 4 k) uint32 words, each value followed by ", ".
+
+    None if a value is 1000 or more in magnitude (beyond the tables).
+    """
+    finite = np.isfinite(values)
+    a = np.where(finite, values, 0.0)
+    if a.size and np.abs(a).max() >= 999.9999999995:
+        return None
+    q = np.rint(np.abs(a) * 1e9).astype(np.int64)
+    integer, fraction = np.divmod(q, 1_000_000_000)
+    words = np.empty(values.shape + (4,), dtype=np.uint32)
+    words[..., 0] = _INTEGER[integer + 1000 * ((a < 0) & (q > 0))]
+    words[..., 1] = _DECIMALS_3[fraction // 1_000_000]
+    words[..., 2] = _DECIMALS_4[fraction // 100 % 10_000]
+    words[..., 3] = _DECIMALS_2[fraction % 100]
+    if not finite.all():
+        words[~finite] = _NULL
+    return words.reshape(values.shape[0], 4 * values.shape[1])
+
+
 def format_fixed(values: np.ndarray) -> list[bytes]:
     """Each row of `values` as the inside of a JSON array, with 9 decimals, right-aligned in spaces.
 
@@ -163,21 +184,10 @@ def format_fixed(values: np.ndarray) -> list[bytes]:
     m, k = values.shape
     if k == 0:
         return [b""] * m
-    finite = np.isfinite(values)
-    a = np.where(finite, values, 0.0)
-    if np.abs(a).max(initial=0.0) >= 999.9999999995:
+    words = _fixed_words(values)
+    if words is None:
         return [",".join(repr(v) if np.isfinite(v) else "null" for v in row).encode() for row in values.tolist()]
-    q = np.rint(np.abs(a) * 1e9).astype(np.int64)
-    integer, fraction = np.divmod(q, 1_000_000_000)
-    words = np.empty((m, k, 4), dtype=np.uint32)
-    words[..., 0] = _INTEGER[integer + 1000 * ((a < 0) & (q > 0))]
-    words[..., 1] = _DECIMALS_3[fraction // 1_000_000]
-    words[..., 2] = _DECIMALS_4[fraction // 100 % 10_000]
-    words[..., 3] = _DECIMALS_2[fraction % 100]
-    if not finite.all():
-        words[~finite] = _NULL
-    rows = words.reshape(m, 4 * k)
-    return [row.tobytes()[:-2] for row in rows]  # without the last comma
+    return [row.tobytes()[:-2] for row in words]  # without the last ", "
 
 
 class _ChunkWriter:
@@ -377,7 +387,10 @@ class McapRecorder:
             self._channel: dict[str, int] = {}
             for topic, (name, schema) in _schemas(info).items():
                 self._channel[topic] = self._writer.add_channel(topic, self._writer.add_schema(name, schema))
-            self._templates = {topic: self._template(keys) for topic, keys in TOPICS.items()}
+            self._sample_template_text = self._sample_template()
+            self._sample_channels = np.array([self._channel[t] for t in (*self._SCALAR_TOPICS, "/plan")], dtype=np.uint16)
+            self._status_cache: dict[str, bytes] = {}
+            self._dt_json = repr(float(info.dt)).encode()
             run_info = {
                 "scenario": info.scenario,
                 "controller": info.controller,
@@ -392,9 +405,18 @@ class McapRecorder:
             self._file.close()
             raise
 
-    @staticmethod
-    def _template(keys: tuple[tuple[str, str, str], ...]) -> str:
-        return "%s" + "".join(f',"{key}":%r' for key, _, _ in keys)
+    # The JSON of all scalar topics of one sample comes from one %-format: the integer seconds and
+    # nanoseconds of the timestamp, then each key's value with 17 significant digits, which read back
+    # as the same float64 (at half the cost of %r). /solver comes last; its status is added after.
+    _SCALAR_TOPICS = ("/position", "/current", "/disturbance", "/horizon", "/solver")
+
+    @classmethod
+    def _sample_template(cls) -> str:
+        bodies = []
+        for topic in cls._SCALAR_TOPICS:
+            keys = "".join(f',"{key}":%.17g' for key, _, _ in TOPICS[topic])
+            bodies.append('{"timestamp":{"sec":%d,"nsec":%d}' + keys + ("" if topic == "/solver" else "}"))
+        return "\x00".join(bodies)
 
     def _write_json(self, topic: str, time_ns: int, body: dict) -> None:
         message = {"timestamp": {"sec": time_ns // 1_000_000_000, "nsec": time_ns % 1_000_000_000}, **json_safe(body)}
@@ -406,38 +428,52 @@ class McapRecorder:
         if self._buffer.append(t, s):
             self._write(self._buffer.take())
 
-    def _encode(self, batch: Batch) -> dict[str, list[bytes]]:
-        """The JSON messages of every topic for every sample of the batch."""
+    def _status_json(self, status: str) -> bytes:
+        text = self._status_cache.get(status)
+        if text is None:
+            text = self._status_cache[status] = b',"status":' + json.dumps(status).encode() + b"}"
+        return text
+
+    def _encode(self, batch: Batch) -> list[bytes]:
+        """The JSON messages of the batch: per sample, one per topic in `self._topics` order."""
+        n = len(batch)
         sec, nsec = np.divmod(batch.time_ns, 1_000_000_000)
-        stamps = [f'{{"timestamp":{{"sec":{s_},"nsec":{ns_}}}' for s_, ns_ in zip(sec.tolist(), nsec.tolist())]
-        out: dict[str, list[bytes]] = {}
-        for topic, keys in TOPICS.items():
-            template = self._templates[topic]  # "%s" (timestamp) then one %r per key
-            values = np.vstack([batch.field(field) for _, field, _ in keys]).T.tolist()
-            if topic == "/solver":
-                texts = _null_nonfinite("\x00".join([template % (stamp, *row) for stamp, row in zip(stamps, values)])).split("\x00")
-                out[topic] = [f'{body},"status":{json.dumps(status)}}}'.encode() for body, status in zip(texts, batch.status)]
-            else:
-                text = "}\x00".join([template % (stamp, *row) for stamp, row in zip(stamps, values)]) + "}"
-                out[topic] = _null_nonfinite(text).encode().split(b"\x00")
-        dt = repr(self.info.dt)
-        out["/plan"] = [
-            b'%s,"dt":%s,"position":[%s],"current":[%s]}' % (stamp.encode(), dt.encode(), p, c)
-            for stamp, p, c in zip(stamps, format_fixed(batch.plan_position), format_fixed(batch.plan_current))
+        columns = []
+        for topic in self._SCALAR_TOPICS:
+            columns += [sec, nsec] + [batch.field(field) for _, field, _ in TOPICS[topic]]
+        rows = np.vstack(columns).T.tolist()
+        template = self._sample_template_text
+        text = _null_nonfinite("\x00".join([template % tuple(row) for row in rows]))
+        messages = text.encode().split(b"\x00")
+        k = len(self._SCALAR_TOPICS)
+        status = self._status_json
+        messages[k - 1 :: k] = [body + status(s) for body, s in zip(messages[k - 1 :: k], batch.status)]
+        # /plan: the timestamp again, dt, and the plans as fixed-point arrays
+        p_len, c_len = batch.plan_position.shape[1], batch.plan_current.shape[1]
+        words = _fixed_words(np.hstack([batch.plan_position, batch.plan_current])) if p_len and c_len else None
+        if words is not None:
+            raw = memoryview(words.tobytes())
+            row = 16 * (p_len + c_len)
+            plans = [(raw[i * row : i * row + 16 * p_len - 2], raw[i * row + 16 * p_len : (i + 1) * row - 2]) for i in range(n)]
+        else:
+            plans = list(zip(format_fixed(batch.plan_position), format_fixed(batch.plan_current)))
+        plan_messages = [
+            b'{"timestamp":{"sec":%d,"nsec":%d},"dt":%s,"position":[%b],"current":[%b]}' % (s_, ns_, self._dt_json, p, c)
+            for s_, ns_, (p, c) in zip(sec.tolist(), nsec.tolist(), plans)
         ]
+        out: list[bytes] = []
+        for i in range(n):
+            out += messages[k * i : k * (i + 1)]
+            out.append(plan_messages[i])
         return out
 
     def _write(self, batch: Batch | None) -> None:
         if batch is None:
             return
         self._samples += len(batch)
-        encoded = self._encode(batch)
-        topics = list(encoded)
-        channel_ids = [self._channel[topic] for topic in topics]
-        per_sample = len(topics)
-        channels = np.tile(np.array(channel_ids, dtype=np.uint16), len(batch))
-        log_times = np.repeat(batch.time_ns, per_sample)
-        datas = [data for row in zip(*(encoded[topic] for topic in topics)) for data in row]
+        datas = self._encode(batch)
+        channels = np.tile(self._sample_channels, len(batch))
+        log_times = np.repeat(batch.time_ns, len(self._sample_channels))
         self._writer.write_chunk(channels, log_times, datas)
 
     def close(self, summary: dict | None = None, error: str | None = None) -> None:

@@ -8,12 +8,14 @@ Entities (timeline `sim_time`, simulated seconds):
 - `disturbance/acting`, `disturbance/estimate` (Fig. 5 and 6)
 - `horizon/N`, `horizon/K_star`; `solver/solve_time_s`, `solver/qps`, `solver/iterations`,
   `solver/status` (text, when it changes)
-- `plan/position`, `plan/current`: the controller's plan at each step, as bar charts over the time
-  ahead k * dt
+- `plan/position`, `plan/current`: the controller's plan at each step, as bar charts (float32) over
+  the time ahead k * dt
 - `run/scenario`, `run/summary` (static documents), `run/events` (the error of a failed run)
 
-Scalars are written as Arrow columns in one record batch per `FLUSH_PERIOD_S` (a few Rust calls per
-batch instead of one per sample and signal), so recording costs a few microseconds per sample.
+All signals of a batch (`FLUSH_PERIOD_S`) go to Rerun as one Arrow record batch, one chunk per
+entity: two Rust calls per batch instead of one per sample and signal (`send_columns` costs about
+100 us a call). The recording stream's file sink writes each batch soon after; the stream is flushed
+(about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close, which writes the footer.
 """
 
 from __future__ import annotations
@@ -69,15 +71,15 @@ PLAN_ENTITIES = ("plan/position", "plan/current")
 def default_blueprint() -> rrb.Blueprint:
     """The paper's Fig. 4 (a)-(d) on the left, Fig. 5 and 6 and the controller on the right."""
 
-    def series(origin: str, name: str, **kwargs: object) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(origin=origin, name=name, **kwargs)
+    def series(origin: str, name: str, legend: rrb.Corner2D = rrb.Corner2D.RightTop, **kwargs: object) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner=legend), **kwargs)
 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 series("/motion_time", "(a) motion time T (s)"),
-                series("/position", "(b) position (m)"),
-                series("/current", "(c) current (A)"),
+                series("/position", "(b) position (m)", rrb.Corner2D.RightBottom),
+                series("/current", "(c) current (A)", rrb.Corner2D.RightBottom),
                 series("/error", "(d) output error (m)"),
             ),
             rrb.Vertical(
