@@ -142,7 +142,7 @@ class OSQPProblem:
         self.l0, self.u0 = np.array(l, dtype=float), np.array(u, dtype=float)
         self.l, self.u = self.l0.copy(), self.u0.copy()
         self.settings = dict(
-            verbose=False, polishing=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=4000, rho=0.1,
+            verbose=False, polishing=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=1000, rho=0.1,
             rho_is_vec=True, adaptive_rho=True, warm_starting=warm_start, check_termination=10,
         )
         self.rebuild = rebuild

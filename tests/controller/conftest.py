@@ -32,9 +32,12 @@ def paper_settings(kind: str, **overrides) -> ControllerSettings:
     return ControllerSettings(estimator=est, **overrides)
 
 
+COGGING_PHASE = np.arcsin(0.69) - 2.0 * np.pi * 0.2 / 0.03  # d(0.2 m, +) = 0.369 A (SPEC section 4)
+
+
 def cogging(y: float) -> float:
     """Paper-style input disturbance for a positive move: Coulomb 0.30 A plus 0.1 A cogging, 30 mm period."""
-    return 0.30 + 0.1 * np.sin(2.0 * np.pi * y / 0.03)
+    return 0.30 + 0.1 * np.sin(2.0 * np.pi * y / 0.03 + COGGING_PHASE)
 
 
 def simulate(ctrl, moves=PAPER_MOVE, duration: float = 2.5, disturbance=None, noise: float = 0.0, seed: int = 0,
@@ -59,14 +62,14 @@ def simulate(ctrl, moves=PAPER_MOVE, duration: float = 2.5, disturbance=None, no
     return Run(np.array(ts), np.array(ys), np.array(us), steps)
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def paper_controller():
     def build(kind: str = "offset-free-eompc", **overrides):
         return make_controller(kind, PAPER_MODEL, paper_settings(kind, **overrides))
     return build
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def sim():
     """The closed-loop helpers as one fixture: sim.run(...), sim.settings(kind, ...), sim.cogging, sim.PAPER_MOVE."""
 
