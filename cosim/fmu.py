@@ -114,7 +114,8 @@ class Plant:
     def _resolve(self, name: str, role: str, causalities: tuple[str, ...]) -> int:
         var = self._by_name.get(name)
         if var is None:
-            close = difflib.get_close_matches(name, list(self._by_name), n=3)
+            fitting = [v.name for v in self.md.modelVariables if v.causality in causalities]
+            close = difflib.get_close_matches(name, fitting, n=3)
             hint = f"; close names: {', '.join(close)}" if close else ""
             wanted = "inputs" if role == "input" else "outputs"
             raise FmuFileError(

@@ -8,7 +8,10 @@ record, step. Recorders are handed in; the master imports no logging library.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -121,7 +124,8 @@ def run(
         done, error, wall = 0, None, 0.0
         start = time.perf_counter()
         try:
-            done = _loop(plant, controller, moves, noise, arrays, recorders, scenario, progress)
+            with _StopRequest().installed() as stop:
+                done = _loop(plant, controller, moves, noise, arrays, recorders, scenario, progress, stop)
         except KeyboardInterrupt:
             error = f"interrupted at t = {_t_of(arrays, dt):g} s"
         except (fmu_mod.PlantError, ctl.ControllerError) as exc:
@@ -149,6 +153,31 @@ def run(
     return RunResult(summary, arrays)
 
 
+class _StopRequest:
+    """Ctrl-C becomes a request that the loop honours between samples, so that no recorder is cut off
+    in the middle of writing a batch; a second Ctrl-C interrupts at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    @contextmanager
+    def installed(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield self  # signals reach the main thread only; nothing to install
+            return
+        previous = signal.getsignal(signal.SIGINT)
+
+        def handler(signum, frame):
+            self.requested = True
+            signal.signal(signal.SIGINT, previous)
+
+        signal.signal(signal.SIGINT, handler)
+        try:
+            yield self
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
 def _t_of(arrays: dict[str, np.ndarray], dt: float) -> float:
     done = np.count_nonzero(~np.isnan(arrays["current"]))
     return done * dt
@@ -168,6 +197,7 @@ def _loop(
     recorders: Sequence[Recorder],
     scenario: Scenario,
     progress: Progress | None,
+    stop: _StopRequest,
 ) -> int:
     dt, steps = controller.dt, noise.size
     c = scenario.controller
@@ -177,6 +207,8 @@ def _loop(
     every = max(1, steps // 100)
     clock = time.perf_counter
     for k in range(steps):
+        if stop.requested:
+            raise KeyboardInterrupt
         t = k * dt
         out = first if k == 0 else plant.read()
         y = out.position + noise[k]

@@ -119,9 +119,9 @@ def summarize(
 
     move_summaries = []
     for i, move in enumerate(moves):
-        end = moves[i + 1].time if i + 1 < len(moves) else math.inf
-        inside = (t >= move.time - 1e-9) & (t < end - 1e-9)
-        arrival = move.time + move.motion_time
+        end = moves[i + 1].request_time if i + 1 < len(moves) else math.inf
+        inside = (t >= move.request_time - 1e-9) & (t < end - 1e-9)
+        arrival = move.request_time + move.motion_time
         k_arr = int(round(arrival / dt))
         at_arrival = float(err_true[k_arr]) if k_arr < steps and arrival < end else None
         settled = None
@@ -131,16 +131,16 @@ def summarize(
             if outside.size == 0:
                 settled = 0.0
             elif outside[-1] + 1 < idx.size:
-                settled = float(t[idx[outside[-1] + 1]] - move.time)
+                settled = float(t[idx[outside[-1] + 1]] - move.request_time)
         planned, time_optimal = None, False
         if eompc and idx.size:
             n, k_star = a["horizon"][idx], a["k_star"][idx]
             moving = (n > n_min) | (k_star > 0)
             if moving.any():
-                planned = float(np.max(t[idx][moving] + n[moving] * dt) - move.time)
+                planned = float(np.max(t[idx][moving] + n[moving] * dt) - move.request_time)
             time_optimal = bool(np.any(n > np.maximum(k_star, n_min)))
         move_summaries.append(
-            MoveSummary(move.time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal)
+            MoveSummary(move.request_time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal)
         )
 
     d_hat = a["disturbance_estimate"]

@@ -15,7 +15,7 @@ RUN_KEYS = {
 
 @pytest.fixture
 def runner():
-    return CliRunner()
+    return CliRunner(env={"COLUMNS": "200"})  # wide enough that rich tables do not wrap names
 
 
 def invoke(runner, *args):
@@ -65,7 +65,7 @@ def test_a_variable_the_fmu_does_not_have(runner):
     assert result.exit_code == 2
     assert result.stderr == (
         "Error: linear_motor.fmu has no variable 'positon' for the position; close names: position "
-        "(outputs it has: position, velocity, disturbance, stuck)\n"
+        "(outputs it has: position, velocity, disturbance, cogging, stuck)\n"
     )
 
 

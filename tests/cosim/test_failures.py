@@ -29,8 +29,9 @@ def check_logs_up_to(summary, samples):
     assert mcap["t"].size == rrd["t"].size == samples
     np.testing.assert_array_equal(rrd["position_true"], mcap["position_true"])
     stored = read_mcap_summary(summary.logs["mcap"])
-    assert stored["status"] == "failed"
+    assert stored["summary"]["status"] == "failed"
     assert stored["error"] == summary.error
+    assert stored["samples"] == samples
     on_disk = json.loads(open(summary.logs["summary"]).read())
     assert on_disk["status"] == "failed" and on_disk["steps"] == samples
 

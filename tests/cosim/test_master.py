@@ -90,7 +90,8 @@ def test_logs_read_back_equal_each_other_and_the_summary(runs, kind):
     err = mcap["position_ref"][window] - mcap["position_measured"][window]
     assert math.sqrt(float(np.mean(err**2))) == pytest.approx(s.rms_error_m, rel=1e-12)
     stored = read_mcap_summary(s.logs["mcap"])
-    assert stored is not None and stored["energy_A2"] == pytest.approx(s.energy_A2, rel=1e-12)
+    assert stored is not None and stored["samples"] == s.steps and stored["error"] is None
+    assert stored["summary"]["energy_A2"] == pytest.approx(s.energy_A2, rel=1e-12)
 
 
 def test_fmi3_plant_gives_the_same_run(runs):
