@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,13 @@ def _assemble(times: dict[str, list[np.ndarray]], values: dict[str, list[np.ndar
     return result
 
 
+def _rrd_chunks(path: Path) -> list:
+    """All chunks of a .rrd file, streamed: also a file without footer (its writer died)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="RRD file has no footer")  # streaming handles it
+        return RrdReader(path).stream().to_chunks()
+
+
 def read_rrd(path: Path) -> dict[str, np.ndarray]:
     """The scalar signals of a .rrd file written by `RerunRecorder`, keyed by `SCALAR_FIELDS`."""
     path = Path(path)
@@ -59,7 +67,7 @@ def read_rrd(path: Path) -> dict[str, np.ndarray]:
     times: dict[str, list[np.ndarray]] = {}
     values: dict[str, list[np.ndarray]] = {}
     try:
-        chunks = RrdReader(path).stream().to_chunks()
+        chunks = _rrd_chunks(path)
     except (OSError, ValueError) as exc:
         raise LogReadError(f"{path}: cannot read the recording: {exc}") from exc
     for chunk in chunks:
@@ -80,7 +88,7 @@ def read_rrd(path: Path) -> dict[str, np.ndarray]:
 
 def read_rrd_summary(path: Path) -> dict | None:
     """The `run/summary` document of a .rrd file ({"summary", "error", "samples"}), None if absent."""
-    for chunk in RrdReader(Path(path)).stream().to_chunks():
+    for chunk in _rrd_chunks(Path(path)):
         if chunk.entity_path != "/run/summary":
             continue
         batch = chunk.to_record_batch()

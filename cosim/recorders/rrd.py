@@ -213,7 +213,11 @@ class RerunRecorder:
         for _, entity, name, colour in SERIES:
             rec.log(entity, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
         for entity, colour, n in (("plan/position", _BLUE, info.n_max + 1), ("plan/current", _GREEN, info.n_max)):
-            rec.log(entity, rr.BarChart(np.zeros(n), abscissa=np.arange(n) * info.dt, color=colour), static=True)
+            # Static abscissa, colour and width only: static values would hide the plans of every step.
+            # (The SDK's BarChart wants values, so they are built and left out.)
+            chart = rr.BarChart(np.zeros(n), abscissa=np.arange(n) * info.dt, color=colour, widths=[0.8 * info.dt])
+            batches = [b for b in chart.as_component_batches() if b.component_descriptor().component != "BarChart:values"]
+            rec.log(entity, batches, static=True)
         rec.flush()
 
     def sample(self, t: float, s: Signals) -> None:

@@ -33,6 +33,9 @@ from cosim.signals import SCALAR_FIELDS
 
 N = 300  # 3 s at 100 Hz: six batches of 0.5 s
 
+# A warning of the Rerun SDK means data it did not log (its converters warn instead of raising).
+pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
+
 
 def written(samples, field: str) -> np.ndarray:
     return np.array([getattr(s, field) for s in samples], dtype=np.float64)
@@ -80,6 +83,12 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
     entities = {chunk.entity_path for chunk in reader.stream().to_chunks()}
     for entity in ("/position/true", "/current/target", "/error/true", "/disturbance/estimate", "/plan/position", "/run/summary"):
         assert entity in entities
+    # The plans: one bar chart per step over the time ahead; the static part must hold no values
+    # (static data hides the temporal data of the same component).
+    plan_chunks = [c for c in reader.stream().to_chunks() if c.entity_path == "/plan/position"]
+    static = [c.to_record_batch().schema.names for c in plan_chunks if c.is_static]
+    assert static and all("BarChart:abscissa" in names and "BarChart:values" not in names for names in static)
+    assert sum(c.num_rows for c in plan_chunks if not c.is_static) == N
 
 
 def test_mcap_passes_rerun_mcap_check_and_the_mcap_reader(run_files):
@@ -228,7 +237,6 @@ for k, s in enumerate(samples):
 """
 
 
-@pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_a_writer_killed_mid_run_leaves_files_readable_up_to_the_last_second(tmp_path, synthetic):
     samples = synthetic.run(2000)
     (tmp_path / "samples.pickle").write_bytes(pickle.dumps((samples, synthetic.info())))
