@@ -61,7 +61,7 @@ class ControlStep:
     u_plan: np.ndarray
     """Planned inputs u_0..u_(Nmax-1) (N_max, m)."""
     y_plan: np.ndarray
-    """Predicted outputs y_0..y_Nmax (N_max + 1, m)."""
+    """Predicted outputs y_0..y_Nmax (N_max + 1, p)."""
 
 
 def _weight(name: str, value, size: int) -> np.ndarray:

@@ -62,7 +62,7 @@ class _Horizon:
 
     __slots__ = ("N", "maps", "ln", "ln_bounds", "n_plan", "K", "G", "Gamma", "planV", "planU",
                  "conV", "conU", "qp", "qp_bmap", "qp_b0u", "qp_b0l", "n_simple", "f0", "Hinv",
-                 "in_rows", "in_lo", "in_hi")
+                 "in_rows")
 
 
 class EnergyOptimalPlanner:

@@ -135,6 +135,7 @@ class OSQPProblem:
 
     def __init__(self, P: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray, *, warm_start: bool,
                  rebuild: bool) -> None:
+        self._P_dense = np.ascontiguousarray(P)
         self.P = sp.triu(sp.csc_matrix(P), format="csc")
         self.A = sp.csc_matrix(A)
         self.A_dense = np.ascontiguousarray(A)
@@ -154,6 +155,9 @@ class OSQPProblem:
         l = np.maximum(self.l, -OSQP_INFTY)
         u = np.minimum(self.u, OSQP_INFTY)
         if self._solver is None or self.rebuild:
+            if self.rebuild and self._solver is not None:  # naive baseline: the matrices again too
+                self.P = sp.triu(sp.csc_matrix(self._P_dense), format="csc")
+                self.A = sp.csc_matrix(self.A_dense)
             solver = osqp.OSQP()
             solver.setup(self.P, self.q, self.A, l, u, **self.settings)
             self._solver = solver

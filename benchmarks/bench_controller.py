@@ -1,0 +1,104 @@
+"""Time a full control step (estimator, target, horizon search, QP) on the paper scenario.
+
+Replays Section V of the paper: the paper's identified model as the plant, the SPEC's paper-style
+input disturbance d = 0.30 dir + 0.1 A cogging (30 mm period, d(0.2 m, +) = 0.369 A; dir flips when
+the carriage moves the other way faster than 1 mm/s, as the plant FMU's paper friction model),
+0.5 um measurement noise, y_ref = 0.2 m requested at 0.4 s in 0.6 s, 2.5 s. For each controller
+it prints the wall time of ``Controller.step`` as median, p99 and max (microseconds), and, in the
+same run, two baselines: the same controller solved naively (the condensed QP handed to OSQP and
+set up from scratch every sample) and a plain dense active-set solve (DAQP ``solve``, set up and
+factorised every sample, no closed-form shortcut).
+
+    python benchmarks/bench_controller.py [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import time
+
+import numpy as np
+
+from controller import (KINDS, PAPER_ESTIMATOR_GAIN, PAPER_MODEL, ControllerSettings, EstimatorSettings, Move,
+                        make_controller, reference_at)
+
+DT = 0.01
+DURATION = 2.5
+MOVES = (Move(request_time=0.4, target=0.2, motion_time=0.6),)
+NOISE = 0.5e-6
+COGGING_PHASE = np.arcsin(0.69) - 2.0 * np.pi * 0.2 / 0.03
+
+CONFIGS = (
+    ("prepared", dict(backend="fast")),
+    ("prepared", dict(backend="daqp")),
+    ("prepared", dict(backend="osqp")),
+    ("baseline: naive OSQP, set up every sample", dict(backend="osqp", rebuild_qp=True)),
+    ("baseline: dense DAQP, set up every sample", dict(backend="daqp", rebuild_qp=True)),
+)
+
+
+def disturbance(y: float, direction: float) -> float:
+    return 0.30 * direction + 0.1 * np.sin(2.0 * np.pi * y / 0.03 + COGGING_PHASE)
+
+
+def replay(kind: str, seed: int = 0, **overrides) -> dict:
+    est = EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN) if kind != "eompc" else EstimatorSettings()
+    ctrl = make_controller(kind, PAPER_MODEL, ControllerSettings(estimator=est, **overrides))
+    A, B, C = PAPER_MODEL.A, PAPER_MODEL.B, PAPER_MODEL.C
+    rng = np.random.default_rng(seed)
+    n_steps = int(round(DURATION / DT))
+    refs = [reference_at(MOVES, k * DT, DT, np.zeros(1)) for k in range(n_steps)]
+    noise = NOISE * rng.standard_normal(n_steps)
+    x = np.zeros(2)
+    direction, y_prev = 1.0, 0.0
+    times = np.empty(n_steps)
+    ys, us, ns, qps = np.empty(n_steps), np.empty(n_steps), np.empty(n_steps, int), np.empty(n_steps, int)
+    ctrl.reset([0.0])
+    gc.collect()
+    for k in range(n_steps):
+        y = float(C[0] @ x)
+        meas = np.array([y + noise[k]])
+        t0 = time.perf_counter_ns()
+        step = ctrl.step(meas, refs[k])
+        times[k] = time.perf_counter_ns() - t0
+        if abs(y - y_prev) > 1e-3 * DT:  # 1 mm/s, as the plant FMU: direction held through rest and creep
+            direction = 1.0 if y > y_prev else -1.0
+        y_prev = y
+        u = float(step.u[0])
+        x = A @ x + B[:, 0] * (u + disturbance(y, direction))
+        ys[k], us[k], ns[k], qps[k] = y, u, step.n, step.qps
+    us_ = times / 1e3
+    return dict(median=np.median(us_), p99=np.percentile(us_, 99), max=us_.max(), energy=float(np.sum(us**2)),
+                err_1s=abs(ys[int(round(1.0 / DT))] - 0.2), rms_end=float(np.sqrt(np.mean((ys[-100:] - 0.2) ** 2))),
+                ns=ns, us=us, qps_max=int(qps.max()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=1, help="replays per configuration; the best median is shown")
+    args = parser.parse_args()
+    print(f"paper scenario, {int(DURATION / DT)} samples, times of Controller.step in microseconds")
+    header = f"{'controller':<18} {'solver':<44} {'median':>8} {'p99':>8} {'max':>8} {'E [A^2]':>8} {'|e|(1s)':>9} {'rms end':>8} {'QPs max':>7}"
+    print(header)
+    print("-" * len(header))
+    for kind in KINDS:
+        reference = None
+        for label, overrides in CONFIGS:
+            best = None
+            for r in range(args.repeat):
+                res = replay(kind, **overrides)
+                if best is None or res["median"] < best["median"]:
+                    best = res
+            if reference is None:
+                reference = best
+            agree = (np.array_equal(best["ns"], reference["ns"]) and np.max(np.abs(best["us"] - reference["us"])) < 1e-6)
+            name = f"{overrides['backend']} ({label})" if label == "prepared" else label
+            print(f"{kind:<18} {name:<44} {best['median']:8.1f} {best['p99']:8.1f} {best['max']:8.1f} "
+                  f"{best['energy']:8.2f} {best['err_1s'] * 1e3:7.3f}mm {best['rms_end'] * 1e6:6.2f}um "
+                  f"{best['qps_max']:7d}{'' if agree else '  (differs from fast!)'}")
+    print("target for offset-free EOMPC (fast): median <= 20 us, p99 <= 200 us, max <= 2000 us")
+
+
+if __name__ == "__main__":
+    main()
