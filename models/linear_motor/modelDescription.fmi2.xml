@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="linear_motor"
-  guid="{853e2c63-9104-49e1-87c6-994eec61b8bc}"
+  guid="{f40f2aee-930f-4750-8bc1-7c04eb43cdef}"
   description="Current-driven linear motor: mass-damper with Coulomb friction (stick-slip or the paper's input disturbance) and a cogging table"
   generationTool="offset-free-eompc models"
   variableNamingConvention="flat"
@@ -117,8 +117,8 @@
       <Real unit="s" start="0.0001" min="1e-09" max="1"/>
     </ScalarVariable>
     <!-- 18 -->
-    <ScalarVariable name="direction_threshold" valueReference="30" causality="parameter" variability="fixed" initial="exact" description="Paper model: reverse speed at which the held direction flips (0: the sign of the velocity)">
-      <Real unit="m/s" start="0.001" min="0"/>
+    <ScalarVariable name="direction_hysteresis" valueReference="31" causality="parameter" variability="fixed" initial="exact" description="Paper model: distance the carriage must travel against the held direction before the direction flips (0: the sign of the velocity)">
+      <Real unit="m" start="0.001" min="0"/>
     </ScalarVariable>
   </ModelVariables>
 

@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="linear_motor"
-  instantiationToken="{853e2c63-9104-49e1-87c6-994eec61b8bc}"
+  instantiationToken="{f40f2aee-930f-4750-8bc1-7c04eb43cdef}"
   description="Current-driven linear motor: mass-damper with Coulomb friction (stick-slip or the paper's input disturbance) and a cogging table"
   generationTool="offset-free-eompc models"
   variableNamingConvention="flat">
@@ -64,7 +64,7 @@
     <Float64 name="initial_position" valueReference="27" causality="parameter" variability="fixed" initial="exact" unit="m" start="0" description="Position at the start, at rest"/>
     <Enumeration name="friction_model" valueReference="28" declaredType="FrictionModel" causality="parameter" variability="fixed" initial="exact" start="1" description="Friction and cogging model"/>
     <Float64 name="internal_step" valueReference="29" causality="parameter" variability="fixed" initial="exact" unit="s" start="0.0001" min="1e-09" max="1" description="Largest internal step; each communication step is split into equal steps no longer than this"/>
-    <Float64 name="direction_threshold" valueReference="30" causality="parameter" variability="fixed" initial="exact" unit="m/s" start="0.001" min="0" description="Paper model: reverse speed at which the held direction flips (0: the sign of the velocity)"/>
+    <Float64 name="direction_hysteresis" valueReference="31" causality="parameter" variability="fixed" initial="exact" unit="m" start="0.001" min="0" description="Paper model: distance the carriage must travel against the held direction before the direction flips (0: the sign of the velocity)"/>
   </ModelVariables>
 
   <ModelStructure>

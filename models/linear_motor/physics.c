@@ -4,7 +4,7 @@
 #include "physics.h"
 #include "cogging_table.h" /* COGGING_ROWS, COGGING_X [m], COGGING_Y [A]: generated from cogging.csv */
 
-/* Stick, slip or direction events located inside one internal step (at most two can happen). */
+/* Stick, slip, turning or direction-flip events located inside one internal step (a few at most). */
 #define MAX_EVENTS 8
 
 typedef struct {
@@ -32,6 +32,14 @@ double motor_cogging(const MotorParameters *p, double x) {
 
 static int sign_of(double value) { return value > 0.0 ? 1 : -1; }
 
+/* Direction of the motion from s on under the effective current u_eff: the sign of the velocity, or
+ * at rest the sign of the force (0: stays at rest). */
+static int motion(const MotorParameters *p, const MotorState *s, double u_eff) {
+    if (s->v != 0.0) return sign_of(s->v);
+    const double force = p->force_constant * u_eff;
+    return force > 0.0 ? 1 : (force < 0.0 ? -1 : 0);
+}
+
 /* Which regime acts from s on under u; updates s->dir on breakaway or reversal. */
 static Regime resolve(const MotorParameters *p, MotorState *s, double u) {
     Regime r = {0.0, 0};
@@ -54,16 +62,15 @@ static Regime resolve(const MotorParameters *p, MotorState *s, double u) {
         r.d = cog - s->dir * p->coulomb_current;
         return r;
     case FRICTION_PAPER: {
-        /* d = dir Fc + cog, dir flips only once the reverse speed reaches the threshold */
-        const double vth = p->direction_threshold;
-        const double along = s->dir * s->v;
-        if (along < -vth) {
-            s->dir = -s->dir;
-        } else if (along == -vth) {
-            const double force = p->force_constant * (u + s->dir * p->coulomb_current + cog) - p->damping * s->v;
-            if (s->dir * force < 0.0) s->dir = -s->dir;
-        }
+        /* d = dir Fc + cog; x_ext follows the motion along dir, and dir flips once the carriage has
+         * travelled direction_hysteresis against it (with 0: as soon as it moves against dir) */
+        if (s->dir * (s->x - s->x_ext) > 0.0) s->x_ext = s->x;
         r.d = s->dir * p->coulomb_current + cog;
+        if (motion(p, s, u + r.d) == -s->dir && s->dir * (s->x_ext - s->x) >= p->direction_hysteresis) {
+            s->dir = -s->dir;
+            s->x_ext = s->x;
+            r.d = s->dir * p->coulomb_current + cog;
+        }
         return r;
     }
     default:
@@ -73,10 +80,9 @@ static Regime resolve(const MotorParameters *p, MotorState *s, double u) {
 }
 
 /* Velocity at which the next event happens (NAN: none). */
-static double event_velocity(const MotorParameters *p, const MotorState *s) {
+static double event_velocity(const MotorParameters *p) {
     switch (p->friction_model) {
     case FRICTION_PHYSICAL: return 0.0;
-    case FRICTION_PAPER: return -s->dir * p->direction_threshold;
     default: return NAN;
     }
 }
@@ -111,6 +117,76 @@ static double time_to_velocity(double v0, double vt, double a, double f) {
     return t > 0.0 ? t : INFINITY;
 }
 
+/* Time t in [0, t_end] at which x(t) = xt under v' = f - a v, given that x is monotone on [0, t_end]
+ * and x(0) - xt, x(t_end) - xt have opposite signs (or the latter is 0): safeguarded Newton. */
+static double time_to_position(const MotorState *s, double a, double f, double xt, double t_end) {
+    double lo = 0.0, hi = t_end;
+    const double g_lo = s->x - xt;
+    MotorState probe = *s;
+    flow(&probe, a, f, t_end);
+    const double g_hi = probe.x - xt;
+    if (g_hi == 0.0 || g_lo == g_hi) return t_end;
+    double t = t_end * g_lo / (g_lo - g_hi); /* secant start */
+    for (int i = 0; i < 200; i++) {
+        if (!(t > lo && t < hi)) t = 0.5 * (lo + hi);
+        probe = *s;
+        flow(&probe, a, f, t);
+        const double g = probe.x - xt;
+        if (g == 0.0) return t;
+        if ((g > 0.0) == (g_lo > 0.0)) lo = t; else hi = t;
+        if (hi - lo <= 4e-16 * hi) break;
+        const double next = (probe.v != 0.0) ? t - g / probe.v : 0.5 * (lo + hi);
+        if (next == t) break;
+        t = next;
+    }
+    return hi; /* the side at which the crossing has happened */
+}
+
+static void update_extreme(MotorState *s) {
+    if (s->dir * (s->x - s->x_ext) > 0.0) s->x_ext = s->x;
+}
+
+/* Paper model: d = dir Fc + cog held over each sub-step; the step is split where the velocity crosses
+ * zero (a turning point: x_ext is reached there) and where the reverse travel reaches the hysteresis
+ * (the flip: dir changes and d with it). Between splits x is monotone. */
+static MotorState advance_paper(const MotorParameters *p, MotorState s, double u, double h, double a, double k) {
+    double left = h;
+    for (int events = 0; left > 0.0; events++) {
+        const Regime r = resolve(p, &s, u); /* flips at once when the reverse travel is already reached */
+        const double f = k * (u + r.d);
+        if (events >= MAX_EVENTS) {
+            flow(&s, a, f, left);
+            update_extreme(&s);
+            return s;
+        }
+        const double t_turn = time_to_velocity(s.v, 0.0, a, f);
+        const double t_seg = t_turn < left ? t_turn : left;
+        if (motion(p, &s, u + r.d) == -s.dir) {
+            /* moving against dir: does x reach x_ext - dir hysteresis before the segment ends? */
+            const double xt = s.x_ext - s.dir * p->direction_hysteresis;
+            MotorState end = s;
+            flow(&end, a, f, t_seg);
+            if (s.dir * (end.x - xt) <= 0.0) {
+                const double t = time_to_position(&s, a, f, xt, t_seg);
+                flow(&s, a, f, t);
+                s.x = xt;
+                if (t >= t_turn) s.v = 0.0;
+                s.dir = -s.dir;
+                s.x_ext = s.x;
+                left -= t;
+                continue;
+            }
+            s = end;
+        } else {
+            flow(&s, a, f, t_seg);
+        }
+        if (t_turn <= left) s.v = 0.0; /* turning point (or at rest) exactly */
+        update_extreme(&s);
+        left -= t_seg;
+    }
+    return s;
+}
+
 double motor_disturbance(const MotorParameters *p, const MotorState *s, double u, int *stuck) {
     MotorState probe = *s;
     const Regime r = resolve(p, &probe, u);
@@ -121,6 +197,7 @@ double motor_disturbance(const MotorParameters *p, const MotorState *s, double u
 MotorState motor_advance(const MotorParameters *p, MotorState s, double u, double h) {
     const double a = p->damping / p->mass;
     const double k = p->force_constant / p->mass;
+    if (p->friction_model == FRICTION_PAPER) return advance_paper(p, s, u, h, a, k);
     double left = h;
     for (int events = 0; left > 0.0; events++) {
         const Regime r = resolve(p, &s, u);
@@ -130,7 +207,7 @@ MotorState motor_advance(const MotorParameters *p, MotorState s, double u, doubl
         }
         /* m x'' = Kf (u + d) - b x' */
         const double f = k * (u + r.d);
-        const double target = event_velocity(p, &s);
+        const double target = event_velocity(p);
         const double t = (isnan(target) || events >= MAX_EVENTS) ? INFINITY : time_to_velocity(s.v, target, a, f);
         if (t >= left) {
             flow(&s, a, f, left);
@@ -138,7 +215,6 @@ MotorState motor_advance(const MotorParameters *p, MotorState s, double u, doubl
         }
         flow(&s, a, f, t);
         s.v = target;
-        if (p->friction_model == FRICTION_PAPER) s.dir = -s.dir;
         left -= t;
     }
     return s;

@@ -20,14 +20,15 @@ typedef struct {
     double static_current;      /* Fs [A], breakaway level (physical model) */
     double cogging_scale;       /* [1], multiplies the cogging table */
     double cogging_period;      /* [m], the table is stretched to this period */
-    double direction_threshold; /* [m/s], paper model: reverse speed that flips the direction */
+    double direction_hysteresis; /* [m], paper model: reverse travel that flips the direction */
     int friction_model;         /* FrictionModel */
 } MotorParameters;
 
 typedef struct {
     double x;  /* position [m] */
     double v;  /* velocity [m/s] */
-    int dir;   /* direction of the last motion, +1 or -1 */
+    int dir;   /* held direction of motion, +1 or -1 */
+    double x_ext; /* paper model: extreme position along dir since the last flip [m] */
 } MotorState;
 
 /* Cogging current at position x [A]: cogging_scale * table(x mod period), periodic linear interpolation. */

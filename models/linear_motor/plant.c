@@ -13,7 +13,7 @@ static MotorParameters parameters(const ModelData *m) {
         .static_current = m->static_current,
         .cogging_scale = m->cogging_scale,
         .cogging_period = m->cogging_period,
-        .direction_threshold = m->direction_threshold,
+        .direction_hysteresis = m->direction_hysteresis,
         .friction_model = m->friction_model,
     };
     return p;
@@ -33,6 +33,7 @@ void model_initialize(ModelData *m) {
     m->state.x = m->initial_position;
     m->state.v = 0.0;
     m->state.dir = 1;
+    m->state.x_ext = m->initial_position;
 }
 
 void model_update_outputs(ModelData *m) {

@@ -17,7 +17,7 @@ typedef struct {
     double initial_position;
     int friction_model;
     double internal_step;
-    double direction_threshold;
+    double direction_hysteresis;
     /* input */
     double u;
     /* outputs */
