@@ -52,6 +52,8 @@ def test_fmi2_and_fmi3_give_identical_trajectories(sim, friction):
     assert rows[2] == rows[3]  # bit for bit
     if friction == "physical":
         assert any(r[4] for r in rows[2]) and not all(r[4] for r in rows[2]), "the input must stick and slip"
+    if friction == "paper":
+        assert len({r[2] - r[3] > 0 for r in rows[2]}) == 2, "the input must flip the held direction"
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -79,6 +81,7 @@ def test_start_values_and_names_follow_the_model_description(sim, descriptions, 
         ("internal_step", 0.0, "internal_step = 0 is out of range"),
         ("damping", -92.5, "damping = -92.5 is out of range"),
         ("friction_model", 3, "friction_model = 3 is out of range [0, 2]"),
+        ("direction_hysteresis", -1e-3, "direction_hysteresis = -0.001 is out of range"),
         ("u", math.nan, "u = nan is not a finite number"),
         ("u", math.inf, "u = inf is not a finite number"),
         ("u", -math.inf, "u = -inf is not a finite number"),
@@ -151,11 +154,13 @@ def test_corrupt_serialised_state_is_refused(sim, version):
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-def test_reset_gives_the_same_trajectory_again(sim, version):
-    s = sim(version, friction_model="physical", initial_position=0.01)
+@pytest.mark.parametrize("friction", ["physical", "paper"])
+def test_reset_gives_the_same_trajectory_again(sim, version, friction):
+    s = sim(version, friction_model=friction, initial_position=0.01)
     first = s.run(stick_slip_input(50), 0.01)
     s.fmu.reset()
     assert s.get("initial_position") == 0.0  # reset restores the start values
+    s.set("friction_model", friction)
     s.set("initial_position", 0.01)
     s.time = 0.0
     s.initialise()
