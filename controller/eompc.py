@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ModelError
+from .errors import ModelError, SettingsError
 from .model import AugmentedModel, observability_matrix
 from .prediction import Bounds, HorizonMaps, Layout, horizon_maps
 from .qp import DenseQP, FEAS_TOL, OSQPProblem, kkt_refine
@@ -77,6 +77,10 @@ class EnergyOptimalPlanner:
         if np.linalg.matrix_rank(O) < n:
             raise ModelError("(C, A): expected an observable pair (terminal equalities y_k = y_ref, "
                              f"k = N..N+n-1, must fix x_N) but the observability matrix has rank {np.linalg.matrix_rank(O)} < {n}")
+        if n_min * m < n:
+            raise SettingsError(
+                f"n_min: expected at least n/m = {n / m:g} samples (to reach rest from any state) but found {n_min}"
+            )
         self.aug, self.target, self.layout, self.bounds = aug, target, layout, bounds
         self.n, self.m, self.n_min, self.n_max = n, m, n_min, n_max
         self.backend, self.rebuild = backend, rebuild
@@ -105,7 +109,11 @@ class EnergyOptimalPlanner:
         G = maps.x_ref - maps.xN[:, :nv]  # b_N = G v
         Winv = np.kron(np.eye(N), self.Rinv)
         WG = Winv @ Gamma.T
-        K = WG @ np.linalg.inv(Gamma @ WG)  # least-norm: U = K b
+        gram = Gamma @ WG
+        if np.linalg.matrix_rank(gram) < n:
+            raise ModelError(f"(A, B): expected a controllable pair (rest at any target in {N} samples) but "
+                             f"[A^(N-1) B .. B] has rank {np.linalg.matrix_rank(gram)} < {n}")
+        K = WG @ np.linalg.inv(gram)  # least-norm: U = K b
         h.K, h.G, h.Gamma = K, G, Gamma
         h.planV, h.planU = maps.plan[:, :nv], maps.plan[:, nv:]
         h.conV, h.conU = maps.con[:, :nv], maps.con[:, nv:]

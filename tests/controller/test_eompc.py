@@ -152,3 +152,22 @@ def test_control_step_diagnostics_have_the_contract_shapes(paper_controller):
     assert isinstance(step.n, int) and step.k_star == 60 and step.qps >= 1 and step.solve_time_s > 0
     eompc = paper_controller("eompc").step(0.0, Reference(np.array([0.2]), 60))
     assert eompc.d_hat.shape == (0,)
+
+
+def test_n_min_below_n_over_m_is_rejected():
+    with pytest.raises(ControllerError, match=r"n_min: expected at least n/m = 2 samples .* but found 1"):
+        make_controller("offset-free-eompc", PAPER_MODEL, ControllerSettings(n_min=1))
+
+
+@pytest.mark.parametrize("backend", ["fast", "osqp"])
+def test_general_selections_E_and_F(paper_controller, sim, backend):
+    """E = [1; -1] with bounds (-3, -2) .. (3, 2) means |u| <= 2; F = C puts the bounds on C x = y."""
+    ctrl = paper_controller("offset-free-eompc", backend=backend, n_min=2, E=[[1.0], [-1.0]], u_min=[-3.0, -2.0],
+                            u_max=[3.0, 2.0], F=PAPER_MODEL.C)
+    run = sim.run(ctrl, moves=(Move(0.0, 0.2, 0.1),), duration=0.6)
+    assert run.steps[0].status == "time-optimal"
+    assert np.max(np.abs(run.u)) == pytest.approx(2.0, abs=1e-9)
+    reference = sim.run(paper_controller("offset-free-eompc", n_min=2, u_min=-2.0, u_max=2.0),
+                        moves=(Move(0.0, 0.2, 0.1),), duration=0.6)
+    assert [s.n for s in run.steps] == [s.n for s in reference.steps]
+    np.testing.assert_allclose(run.u, reference.u, atol=1e-6)
