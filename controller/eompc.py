@@ -24,7 +24,7 @@ How it is solved (``backend``):
 When the set point is outside the output bounds, Problem D is solved for the set point clipped
 into them. When no N up to N_max is feasible, or the target still violates a bound (e.g. u_ref
 outside the input bounds), the fallback is the least-violation plan: at N = N_max, minimise the terminal output error
-sum_{k=Nmax}^{Nmax+n-1} |y_k - y_ref|^2 (plus 1e-8 times the energy) subject to all bounds;
+sum_{k=Nmax}^{Nmax+n-1} |y_k - y_ref|^2 (plus 1e-6 times the energy, scaled) subject to all bounds;
 when even the bounds cannot be met, the least-norm plan at N_max with its inputs clipped to the
 bounds. The status says which.
 """
@@ -54,7 +54,7 @@ STATUS_FALLBACK_TARGET = "fallback: target outside bounds, least-violation plan"
 STATUS_FALLBACK_INFEASIBLE = "fallback: no feasible N <= N_max, least-violation plan"
 STATUS_FALLBACK_CLIPPED = "fallback: bounds cannot be met, clipped least-norm plan at N_max"
 
-_FALLBACK_ENERGY_WEIGHT = 1e-8
+_FALLBACK_ENERGY_WEIGHT = 1e-6
 
 
 class _Horizon:

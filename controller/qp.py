@@ -29,6 +29,9 @@ FEAS_TOL = 1e-9
 DAQP_PRIMAL_TOL = 1e-10
 """DAQP primal tolerance (its default 1e-6 would accept micrometre violations of position bounds)."""
 
+DAQP_ITER_LIMIT = 2000
+"""DAQP iteration cap (its default is 10000); reaching it counts as "no solution" (fallback)."""
+
 EXIT_OPTIMAL = (1, 2)  # DAQP: 1 optimal, 2 soft optimal
 
 
@@ -58,13 +61,15 @@ class DenseQP:
 
     def solve(self, f: np.ndarray, bu: np.ndarray, bl: np.ndarray) -> QPResult:
         if self.rebuild:
-            x, _, flag, info = daqp.solve(self.H, f, self.A, bu, bl, self.sense, primal_tol=DAQP_PRIMAL_TOL)
+            x, _, flag, info = daqp.solve(self.H, f, self.A, bu, bl, self.sense, primal_tol=DAQP_PRIMAL_TOL,
+                                          iter_limit=DAQP_ITER_LIMIT)
         else:
             if self._model is None:
                 model = daqp.Model()
                 model.setup(self.H, f, self.A, bu, bl, self.sense)
                 settings = model.settings
                 settings["primal_tol"] = DAQP_PRIMAL_TOL
+                settings["iter_limit"] = DAQP_ITER_LIMIT
                 model.settings = settings
                 self._model = model
             else:
