@@ -62,14 +62,14 @@ def plant_path(scenario: Scenario, fmu: Path | None = None) -> Path:
 
 
 def build_controller(scenario: Scenario, kind: str | None = None) -> ctl.Controller:
-    c = scenario.controller
+    c = scenario.controller_for(kind)
     m = c.model
     model = ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
     e = c.estimator
     estimator = ctl.EstimatorSettings(
         bandwidth_hz=e.bandwidth_hz,
-        poles=None if e.poles is None else np.array(e.poles, float),
-        gain=None if e.gain is None else np.array(e.gain, float),
+        poles=np.array(e.poles, float) if e.poles else None,
+        gain=np.array(e.gain, float) if e.gain else None,  # [] in a file: no explicit gain
         gain_form=e.gain_form,
     )
     extra = {} if c.backend is None else {"backend": c.backend}
@@ -77,7 +77,7 @@ def build_controller(scenario: Scenario, kind: str | None = None) -> ctl.Control
         n_max=c.n_max, n_min=c.n_min, u_min=c.u_min, u_max=c.u_max, y_min=c.y_min, y_max=c.y_max,
         ru=c.ru, qy=c.qy, estimator=estimator, **extra,
     )
-    return ctl.make_controller(kind or c.kind, model, settings)
+    return ctl.make_controller(c.kind, model, settings)
 
 
 def log_stem(scenario: Scenario, kind: str, out: Path | None = None) -> Path:
@@ -138,7 +138,7 @@ def run(
             if error is not None or done < steps:
                 done = int(np.count_nonzero(~np.isnan(arrays["current"])))
             summary = summarize(
-                scenario=scenario.name, controller=kind, fmu=str(path), dt=dt, n_min=scenario.controller.n_min,
+                scenario=scenario.name, controller=kind, fmu=str(path), dt=dt, n_min=scenario.controller_for(kind).n_min,
                 moves=moves, arrays=arrays, steps=done, settle_band=scenario.summary.settle_band,
                 rms_window=scenario.summary.rms_window, wall_time_s=wall,
                 status="ok" if error is None and done == steps else "failed",
@@ -200,7 +200,7 @@ def _loop(
     stop: _StopRequest,
 ) -> int:
     dt, steps = controller.dt, noise.size
-    c = scenario.controller
+    c = scenario.controller_for(controller.kind)
     first = plant.read()
     y0 = first.position + noise[0]
     controller.reset(y0)

@@ -62,7 +62,7 @@ class Model:
 class Estimator:
     bandwidth_hz: float = 13.5  # pole placement when no gain or poles are given
     poles: list[float] | None = None  # explicit estimator poles (z-plane, real)
-    gain: list[float] | None = None  # explicit gain L of the augmented model
+    gain: list[float] | None = None  # explicit gain L of the augmented model; [] = none (TOML has no null)
     gain_form: str = "predictor"  # "predictor" (the paper's L) or "filter"
 
 
@@ -80,6 +80,9 @@ class Controller:
     backend: str | None = None  # QP backend; None: the controller's exact default
     model: Model = field(default_factory=Model)
     estimator: Estimator = field(default_factory=Estimator)
+    # Keys that differ for one controller kind, e.g. [controller.by_kind.offset-free-eompc] n_min = 4:
+    # each baseline may get its own tuning. Checked on load; see Scenario.controller_for.
+    by_kind: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -121,9 +124,12 @@ class Scenario:
     summary: Summary = field(default_factory=Summary)
     source: str = ""  # the TOML text it was read from (recorded in the logs)
     base_dir: Path | None = None  # folder of the scenario file: relative FMU paths resolve there
+    tuned: dict[str, Controller] = field(default_factory=dict)  # controller settings per kind (by_kind)
 
-    def with_controller(self, kind: str) -> Scenario:
-        return replace(self, controller=replace(self.controller, kind=kind))
+    def controller_for(self, kind: str | None = None) -> Controller:
+        """The controller settings for `kind` (default: the scenario's), with its by_kind keys applied."""
+        kind = kind or self.controller.kind
+        return replace(self.tuned.get(kind, self.controller), kind=kind)
 
     @property
     def builtin_plant(self) -> str | None:
@@ -137,7 +143,7 @@ class Scenario:
 
 
 # Keys that are not dataclass fields of Scenario but may appear in files.
-_INTERNAL = {"source", "base_dir"}
+_INTERNAL = {"source", "base_dir", "tuned"}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -155,9 +161,38 @@ def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
         _apply_override(data, item)
     lines = _KeyLines(text, [item.partition("=")[0].strip() for item in overrides])
     scenario = _build(Scenario, data, (), lines, origin)
-    scenario = replace(scenario, source=text, base_dir=base_dir)
+    tuned = _tuned(data.get("controller", {}), scenario.controller.by_kind, lines, origin)
+    scenario = replace(scenario, source=text, base_dir=base_dir, tuned=tuned)
     _check(scenario, lines, origin)
     return scenario
+
+
+KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
+
+
+def _tuned(base: dict, by_kind: dict, lines: _KeyLines, origin: str) -> dict[str, Controller]:
+    """Controller settings per kind: the [controller] table with [controller.by_kind.KIND] on top."""
+    tuned = {}
+    for kind, table in by_kind.items():
+        path = ("controller", "by_kind", kind)
+        if kind not in KINDS:
+            raise ScenarioError(f"{_where(path, lines, origin)}: unknown controller kind {kind!r}, "
+                                f"expected one of {', '.join(KINDS)}")
+        if not isinstance(table, dict):
+            raise ScenarioError(f"{_where(path, lines, origin)}: expected a table, found {_describe(table)}")
+        for key in ("kind", "by_kind"):
+            if key in table:
+                raise ScenarioError(f"{_where((*path, key), lines, origin)}: {key!r} cannot be set per kind")
+        merged = _merge({k: v for k, v in base.items() if k != "by_kind"}, table)
+        tuned[kind] = _build(Controller, merged, path, lines, origin)
+    return tuned
+
+
+def _merge(base: dict, top: dict) -> dict:
+    out = dict(base)
+    for key, value in top.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
 
 def builtin_text(name: str) -> str:
@@ -251,7 +286,8 @@ class _KeyLines:
 
     def at(self, path: tuple[str, ...]) -> str:
         """' (line N)' for the key or the nearest enclosing table that has a line, else ''."""
-        if ".".join(path) in self.overridden:
+        dotted = ".".join(path)
+        if any(key == dotted or key.startswith(dotted + ".") for key in self.overridden):
             return " (from --set)"
         for end in range(len(path), 0, -1):
             number = self.lines.get(".".join(path[:end]))
@@ -343,27 +379,28 @@ def _check(s: Scenario, lines: _KeyLines, origin: str) -> None:
 
     if not s.duration > 0:
         fail("duration", f"expected a positive run length in seconds, found {s.duration}")
-    c = s.controller
-    if not c.model.dt > 0:
-        fail("controller.model.dt", f"expected a positive sample time, found {c.model.dt}")
-    if not c.u_min < c.u_max:
-        fail("controller.u_max", f"expected u_min < u_max, found {c.u_min} and {c.u_max}")
-    if not c.y_min < c.y_max:
-        fail("controller.y_max", f"expected y_min < y_max, found {c.y_min} and {c.y_max}")
     if s.noise.std < 0:
         fail("noise.std", f"expected a standard deviation >= 0, found {s.noise.std}")
     if s.plant.fmi_version not in (2, 3):
         fail("plant.fmi_version", f"expected 2 or 3, found {s.plant.fmi_version}")
+    if s.controller.kind not in KINDS:
+        fail("controller.kind", f"unknown controller kind {s.controller.kind!r}, expected one of {', '.join(KINDS)}")
     previous = -float("inf")
     for i, move in enumerate(s.moves):
-        key = f"moves.{i}"
-        if not c.y_min <= move.target <= c.y_max:
-            fail(
-                f"{key}.target",
-                f"target {move.target} m is outside the position bounds [{c.y_min}, {c.y_max}] m",
-            )
         if move.motion_time < 0:
-            fail(f"{key}.motion_time", f"expected a motion time >= 0, found {move.motion_time}")
+            fail(f"moves.{i}.motion_time", f"expected a motion time >= 0, found {move.motion_time}")
         if move.time < 0 or move.time < previous:
-            fail(f"{key}.time", f"expected request times >= 0 in increasing order, found {move.time}")
+            fail(f"moves.{i}.time", f"expected request times >= 0 in increasing order, found {move.time}")
         previous = move.time
+    for kind, c in (("", s.controller), *s.tuned.items()):
+        prefix = f"controller.by_kind.{kind}" if kind else "controller"
+        if not c.model.dt > 0:
+            fail(f"{prefix}.model.dt", f"expected a positive sample time, found {c.model.dt}")
+        if not c.u_min < c.u_max:
+            fail(f"{prefix}.u_max", f"expected u_min < u_max, found {c.u_min} and {c.u_max}")
+        if not c.y_min < c.y_max:
+            fail(f"{prefix}.y_max", f"expected y_min < y_max, found {c.y_min} and {c.y_max}")
+        for i, move in enumerate(s.moves):
+            if not c.y_min <= move.target <= c.y_max:
+                fail(f"moves.{i}.target",
+                     f"target {move.target} m is outside the position bounds [{c.y_min}, {c.y_max}] m")

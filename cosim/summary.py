@@ -7,9 +7,10 @@ Definitions (also in the README):
   `rms_error_true_m` the same for the true position;
 - per move: the error at the requested arrival time (request + motion time), the settling time (from
   the request until |true error| stays inside `settle_band`), and for the EOMPC controllers the motion
-  time they planned: the latest arrival t + N dt planned while the move was under way (N > N_min or
-  K* > 0), which is the requested time unless the request was too short and the move became
-  time-optimal.
+  time achieved: the requested one, unless at some sample the horizon had to be longer than
+  max(K*, N_min) (the request was too short: the move became time-optimal); then the latest arrival
+  t + N dt planned at such a sample. (The last N_min - 1 samples of every move plan past the arrival
+  by construction, SPEC section 5; that is not a longer motion.)
 """
 
 from __future__ import annotations
@@ -135,10 +136,11 @@ def summarize(
         planned, time_optimal = None, False
         if eompc and idx.size:
             n, k_star = a["horizon"][idx], a["k_star"][idx]
-            moving = (n > n_min) | (k_star > 0)
-            if moving.any():
-                planned = float(np.max(t[idx][moving] + n[moving] * dt) - move.request_time)
-            time_optimal = bool(np.any(n > np.maximum(k_star, n_min)))
+            extended = n > np.maximum(k_star, n_min)  # the requested time could not be met from here
+            time_optimal = bool(extended.any())
+            planned = move.motion_time
+            if time_optimal:
+                planned = max(planned, float(np.max(t[idx][extended] + n[extended] * dt) - move.request_time))
         move_summaries.append(
             MoveSummary(move.request_time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal)
         )

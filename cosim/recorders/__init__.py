@@ -1,6 +1,6 @@
 """Recorders that write a run to Rerun (.rrd) and MCAP logs, and the readers of those logs."""
 
-from cosim.recorders.base import FLUSH_PERIOD_S, Recorder, RecorderError
+from cosim.recorders.base import FLUSH_PERIOD_S, RRD_FLUSH_PERIOD_S, Recorder, RecorderError
 from cosim.recorders.files import RECORDER_KINDS, open_recorders
 from cosim.recorders.mcapfile import McapRecorder
 from cosim.recorders.readers import (
@@ -18,6 +18,7 @@ __all__ = [
     "LogReadError",
     "McapRecorder",
     "RECORDER_KINDS",
+    "RRD_FLUSH_PERIOD_S",
     "Recorder",
     "RecorderError",
     "RerunRecorder",

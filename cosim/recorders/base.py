@@ -17,8 +17,11 @@ import numpy as np
 
 from cosim.signals import SCALAR_FIELDS, RunInfo, Signals
 
-# Simulated seconds between two writes of the buffered samples (and flushes of the file).
+# Simulated seconds between two writes of the buffered samples (MCAP; Rerun uses RRD_FLUSH_PERIOD_S).
 FLUSH_PERIOD_S = 0.5
+# Rerun's cost is mostly per chunk (about 80 us each, one per entity and batch), so it writes 1 s
+# batches: about 18 us per sample instead of 35 at 0.5 s; a crash still loses less than a second.
+RRD_FLUSH_PERIOD_S = 1.0
 
 
 class RecorderError(RuntimeError):

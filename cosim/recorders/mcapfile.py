@@ -16,8 +16,9 @@ that is absent) is written as null. Plans are written with 9 decimals (nm, nA).
 
 The file is written by a small chunk writer (records of the `mcap` package, messages packed per
 batch): the `mcap` Writer costs about 3 us per message, and six messages per sample are too many for
-a loop that must run 100 times faster than real time. One zstd chunk per `FLUSH_PERIOD_S`, flushed to the file, so a process that
-dies loses at most that much; the summary section and footer are written on close.
+a loop that must run 100 times faster than real time. One zstd chunk per `FLUSH_PERIOD_S` (0.5 s
+simulated), flushed to the file, so a process that dies loses at most that much; the summary
+section and footer are written on close.
 """
 
 from __future__ import annotations

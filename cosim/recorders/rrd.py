@@ -12,7 +12,7 @@ Entities (timeline `sim_time`, simulated seconds):
   the time ahead k * dt
 - `run/scenario`, `run/summary` (static documents), `run/events` (the error of a failed run)
 
-All signals of a batch (`FLUSH_PERIOD_S`) go to Rerun as one Arrow record batch, one chunk per
+All signals of a batch (`RRD_FLUSH_PERIOD_S`, 1 s simulated) go to Rerun as one Arrow record batch, one chunk per
 entity: two Rust calls per batch instead of one per sample and signal (`send_columns` costs about
 100 us a call). The recording stream's file sink writes each batch soon after; the stream is flushed
 (about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close, which writes the footer.
@@ -30,7 +30,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import Chunk
 
-from cosim.recorders.base import FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, json_safe
+from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, json_safe
 from cosim.signals import RunInfo, Signals
 
 TIMELINE = "sim_time"
@@ -189,7 +189,7 @@ def _tensors(rows: np.ndarray) -> pa.ListArray:
 class RerunRecorder:
     """Writes the run to a Rerun .rrd file on its own recording stream (never the global one)."""
 
-    def __init__(self, path: Path, info: RunInfo, *, flush_period_s: float = FLUSH_PERIOD_S) -> None:
+    def __init__(self, path: Path, info: RunInfo, *, flush_period_s: float = RRD_FLUSH_PERIOD_S) -> None:
         self.path = Path(path)
         self.info = info
         self._buffer = SampleBuffer(info, flush_period_s)

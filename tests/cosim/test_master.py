@@ -36,7 +36,17 @@ def test_offset_free_eompc_arrives_on_time_at_the_noise_level(runs, name):
     assert s.max_abs_current_A < 3.0 - 1e-3  # inside the bounds without touching them
     assert move.planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
     assert not move.time_optimal
-    assert move.settling_time_s is not None and move.settling_time_s < 0.6 + 0.3
+    # SPEC 5: at the noise level within 0.15 s of the arrival; the stick-slip plant needs longer.
+    assert move.settling_time_s is not None
+    assert move.settling_time_s <= 0.6 + (0.15 + 1e-9 if name == "paper" else 0.6)
+
+
+def test_offset_free_eompc_on_the_stick_slip_motor_for_any_noise_seed():
+    """The accuracy on `motor` is a property of the tuning, not of one lucky noise sequence."""
+    for seed in range(1, 11):
+        s = master.run(scenario.load("motor", [f"noise.seed={seed}"]), logs=[]).summary
+        assert s.rms_error_m <= 1.5e-6, seed
+        assert abs(s.moves[0].error_at_arrival_m) < 0.5e-3, seed
 
 
 @pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)

@@ -98,3 +98,26 @@ def test_unknown_scenario_and_missing_file(tmp_path):
     missing = tmp_path / "missing.toml"
     with pytest.raises(sc.ScenarioError, match=f"^scenario file '{re.escape(str(missing))}' does not exist$"):
         sc.load(missing)
+
+
+def test_by_kind_tunes_one_controller_and_is_checked():
+    s = sc.load("motor")
+    tuned, base = s.controller_for("offset-free-eompc"), s.controller_for("offset-free-mpc")
+    assert (tuned.n_min, tuned.estimator.bandwidth_hz, tuned.estimator.gain) == (4, 8.0, [])
+    assert (base.n_min, base.estimator.gain) == (6, [76.75, 47.40, 541.07])
+    assert tuned.u_max == base.u_max == 3.0  # everything else is the [controller] table
+    assert s.controller_for().kind == "offset-free-eompc"
+    assert s.controller_for("eompc").kind == "eompc"
+    for override, message in (
+        ("controller.by_kind.pid.n_min=3",
+         "controller.by_kind.pid (from --set): unknown controller kind 'pid', expected one of "
+         "offset-free-eompc, eompc, offset-free-mpc"),
+        ("controller.by_kind.eompc.kind=eompc", "controller.by_kind.eompc.kind (from --set): 'kind' cannot be set per kind"),
+        ("controller.by_kind.eompc.n_mn=3",
+         "controller.by_kind.eompc.n_mn (from --set): unknown key 'n_mn' (did you mean 'n_min'?)"),
+        ("controller.by_kind.eompc.y_max=0.1",
+         "moves.0.target (line 56): target 0.2 m is outside the position bounds [-0.25, 0.1] m"),
+    ):
+        with pytest.raises(sc.ScenarioError) as info:
+            sc.load("motor", [override])
+        assert str(info.value) == f"scenario 'motor': {message}"
