@@ -1,8 +1,9 @@
 """Time the recorders: wall time per sample of a 60 s simulated run at 100 Hz, per recorder.
 
-Prints median / p99 / max / mean per sample for no recorder, each recorder alone and both. The mean
-is what bounds the real-time factor (the writes happen once per batch, so the median is the cost of
-buffering a sample and p99/max the cost of writing a batch).
+Prints median / p99 / max / mean wall time per sample for no recorder, each recorder alone and both,
+the process CPU time per sample (all threads, with Rerun's encoder and writer threads, close
+included), and the time of close(). The mean is what bounds the real-time factor: the writes happen
+once per batch, so the median is the cost of buffering a sample and p99/max that of writing a batch.
 
     /work/venv/bin/python benchmarks/bench_recorders.py [--seconds 60] [--out DIR]
 """
@@ -60,11 +61,13 @@ def synthetic_samples(n: int, seed: int = 1) -> list[Signals]:
     return out
 
 
-def time_run(kinds: tuple[str, ...], samples: list[Signals], folder: Path) -> tuple[np.ndarray, float]:
+def time_run(kinds: tuple[str, ...], samples: list[Signals], folder: Path) -> tuple[np.ndarray, float, float]:
+    """Wall microseconds per sample, of close(), and process CPU microseconds per sample (all threads)."""
     info = RunInfo(scenario="bench", controller="synthetic", dt=DT, fmu="none", n_max=N_MAX)
     recorders = open_recorders(kinds, folder / ("-".join(kinds) or "none"), info)
     per_sample = np.empty(len(samples))
     clock = time.perf_counter_ns
+    cpu_start = time.process_time_ns()
     for i, s in enumerate(samples):
         start = clock()
         for recorder in recorders:
@@ -73,7 +76,8 @@ def time_run(kinds: tuple[str, ...], samples: list[Signals], folder: Path) -> tu
     start = clock()
     for recorder in recorders:
         recorder.close(summary={"samples": len(samples)})
-    return per_sample / 1e3, (clock() - start) / 1e3
+    cpu = (time.process_time_ns() - cpu_start) / 1e3 / len(samples)
+    return per_sample / 1e3, (clock() - start) / 1e3, cpu
 
 
 def main() -> None:
@@ -87,13 +91,13 @@ def main() -> None:
         folder.mkdir(parents=True, exist_ok=True)
         time_run(("rrd", "mcap"), samples[:200], folder / "warmup")  # imports, first-call costs
         print(f"{len(samples)} samples ({args.seconds:g} s simulated at {1 / DT:g} Hz), microseconds per sample")
-        print(f"{'recorders':<10} {'median':>8} {'p99':>8} {'max':>9} {'mean':>8} {'close':>9}  file sizes")
+        print(f"{'recorders':<10} {'median':>8} {'p99':>8} {'max':>9} {'mean':>8} {'cpu':>7} {'close':>9}  file sizes")
         for kinds in ((), ("rrd",), ("mcap",), ("rrd", "mcap")):
-            us, close_us = time_run(kinds, samples, folder)
+            us, close_us, cpu_us = time_run(kinds, samples, folder)
             sizes = ", ".join(f"{p.suffix} {p.stat().st_size / 1e6:.1f} MB" for p in sorted(folder.glob(("-".join(kinds) or "none") + ".*")))
             print(
                 f"{'+'.join(kinds) or 'none':<10} {statistics.median(us):8.1f} {np.percentile(us, 99):8.1f} "
-                f"{us.max():9.1f} {us.mean():8.1f} {close_us:9.0f}  {sizes}"
+                f"{us.max():9.1f} {us.mean():8.1f} {cpu_us:7.1f} {close_us:9.0f}  {sizes}"
             )
 
 

@@ -31,7 +31,7 @@ from cosim.recorders import (
 from cosim.recorders.mcapfile import format_fixed
 from cosim.signals import SCALAR_FIELDS
 
-N = 300  # 3 s at 100 Hz: six batches of 0.5 s
+N = 300  # 3 s at 100 Hz: six MCAP batches of 0.5 s, three Rerun batches of 1 s
 
 # A warning of the Rerun SDK means data it did not log (its converters warn instead of raising).
 pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
@@ -258,8 +258,8 @@ def test_a_writer_killed_mid_run_leaves_files_readable_up_to_the_last_second(tmp
     assert reported >= 430, f"the writer stopped after {reported} samples"
     assert writer.returncode == -signal.SIGKILL
     for name, data in (("rrd", read_rrd(stem.with_suffix(".rrd"))), ("mcap", read_mcap(stem.with_suffix(".mcap")))):
-        n = len(data["t"])
-        assert reported - 100 <= n <= len(samples), f"{name}: {n} samples read after {reported} were written"
+        n = len(data["t"])  # at most a second lost (the batch in progress), plus the 25 between reports
+        assert reported - 125 <= n <= len(samples), f"{name}: {n} samples read after {reported} were written"
         for field in ("position_measured", "current", "disturbance_estimate", "k_star"):
             np.testing.assert_array_equal(data[field], written(samples[:n], field), err_msg=f"{name} {field}")
     assert read_mcap_summary(stem.with_suffix(".mcap")) is None and read_rrd_summary(stem.with_suffix(".rrd")) is None
