@@ -103,7 +103,9 @@ def synthetic() -> SimpleNamespace:
 
 @pytest.fixture(scope="session")
 def recorded_rrd(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A recorded .rrd of a whole synthetic run (2.5 s at 100 Hz); swap for a real run's file later."""
+    """The .rrd of a real run: the `paper` scenario, the real FMU and controller."""
+    from cosim import master, scenario
+
     stem = tmp_path_factory.mktemp("recorded") / "paper-offset-free-eompc"
-    (rrd,) = record(stem, synthetic_run(n=250), synthetic_info(), kinds=("rrd",), summary={"energy": 122.5})
-    return rrd
+    result = master.run(scenario.load("paper"), logs=["rrd"], out=stem)
+    return Path(result.summary.logs["rrd"])
