@@ -46,7 +46,10 @@ def _classify(exc: BaseException) -> int | None:
 
     if isinstance(exc, (UsageFailure, ScenarioError, FmuFileError, ControllerError, click.UsageError)):
         return 2
-    if isinstance(exc, (RunFailed, PlantError)):
+    from cosim.recorders import LogReadError, RecorderError
+    from cosim.viewer import ViewerError
+
+    if isinstance(exc, (RunFailed, PlantError, RecorderError, LogReadError, ViewerError)):
         return 1
     try:
         from models import BuildError
@@ -222,7 +225,8 @@ def inspect(fmu: Path) -> None:
 @cli.command()
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--web", is_flag=True, help="Serve the web viewer on 127.0.0.1 instead of opening a window.")
-@click.option("--port", type=int, default=9090, show_default=True, help="Web viewer port (with --web).")
+@click.option("--port", type=click.IntRange(1, 65535), default=9090, show_default=True,
+              help="Web viewer port (with --web).")
 def view(log: Path, web: bool, port: int) -> None:
     """Open a .rrd recording in the Rerun viewer (listening on localhost only).
 

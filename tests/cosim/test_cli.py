@@ -1,6 +1,7 @@
 """The command line on real runs: the real FMU, the real controllers, real log files."""
 
 import json
+import re
 
 import pytest
 from click.testing import CliRunner
@@ -107,3 +108,50 @@ def test_compare_json_reproduces_table_one(runner, tmp_path):
     for path in data["figures"]:
         with open(path, "rb") as f:
             assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    from cosim import master, scenario
+
+    stem = tmp_path_factory.mktemp("view") / "run"
+    return master.run(scenario.load("paper"), logs=["rrd"], out=stem).summary.logs["rrd"]
+
+
+def test_view_without_a_display_says_what_to_run(recording, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    result = CliRunner().invoke(cli, ["view", recording], catch_exceptions=False)
+    assert result.exit_code == 1
+    assert result.stderr == (
+        "Error: no display here (DISPLAY and WAYLAND_DISPLAY are not set) for the native viewer; "
+        f"run `rerun {recording}` on a machine with a display, or serve it here with "
+        f"`cosim view --web {recording}` and open the printed address\n"
+    )
+
+
+def test_view_web_serves_on_loopback_until_interrupted(recording):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    from cosim.viewer import free_port
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "view", "--web", "--port", str(port), recording],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        # The page, and the gRPC proxy it streams from (in its query), both on loopback.
+        assert re.fullmatch(rf"Web viewer of {re.escape(recording)} at http://127\.0\.0\.1:{port}/"
+                            r"\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A\d+%2Fproxy \(127\.0\.0\.1 only; Ctrl-C to stop\)\n",
+                            line), line
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as response:
+            assert response.status == 200
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "Stopping the web viewer" in err
