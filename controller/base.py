@@ -146,8 +146,7 @@ class Controller:
         v[:self._n] = x_ref
         v[self._sl_u] = u_ref
         v[self._sl_r] = y0
-        if hasattr(self.planner, "_hint"):
-            self.planner._hint = None
+        self.planner.reset()
 
     def step(self, y, reference: Reference) -> ControlStep:
         """One sample: measurement ``y`` (p,) and ``reference`` in, the input and diagnostics out."""

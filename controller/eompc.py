@@ -98,6 +98,10 @@ class EnergyOptimalPlanner:
         if backend == "osqp":
             self._setup_osqp(warm_start, rebuild)
 
+    def reset(self) -> None:
+        """Forget the horizon of the last sample (the search starts from the lower bound again)."""
+        self._hint = None
+
     # ----------------------------------------------------------------- preparation
     def _prepare(self, N: int) -> _Horizon:
         aug, layout, bounds, m, n = self.aug, self.layout, self.bounds, self.m, self.n

@@ -77,6 +77,9 @@ class OffsetFreeMPCPlanner:
         if backend == "osqp":
             self._osqp = OSQPProblem(H, conU, maps.lo, maps.hi, warm_start=warm_start, rebuild=rebuild)
 
+    def reset(self) -> None:
+        """Nothing carries over between samples of this planner but solver warm starts."""
+
     def plan(self, v: np.ndarray, k_star: int) -> tuple[np.ndarray, int, str, int, int]:
         """(plan vector [u_plan; y_plan], N_max, status, QPs solved, solver iterations)."""
         if self.backend == "fast":

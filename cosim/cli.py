@@ -16,7 +16,7 @@ from typing import Iterator
 
 import click
 
-KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
+from cosim.scenario import KINDS
 
 # Table I of the paper, as published (SPEC section 1).
 PUBLISHED = {
@@ -73,7 +73,7 @@ class _Group(click.Group):
         except click.ClickException as exc:
             click.echo(f"Error: {exc.format_message()}", err=True)
             sys.exit(2 if isinstance(exc, click.UsageError) else exc.exit_code)
-        except (Exception, KeyboardInterrupt) as exc:
+        except Exception as exc:
             code = _classify(exc)
             if code is None or debug:
                 raise

@@ -7,9 +7,8 @@ from datetime import datetime
 from pathlib import Path
 
 from cosim.master import RunResult, run
-from cosim.scenario import Scenario
+from cosim.scenario import KINDS, Scenario
 
-KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
 
 
 @dataclass(frozen=True)

@@ -95,7 +95,9 @@ class Plant:
         self._vr_u = self._resolve(mapping.input, "input", ("input",))
         outputs = [(mapping.position, "position")]
         outputs += [(name, role) for name, role in ((mapping.velocity, "velocity"), (mapping.disturbance, "disturbance")) if name]
-        self._out_roles = [role for _, role in outputs]
+        roles = [role for _, role in outputs]
+        self._index_velocity = roles.index("velocity") if "velocity" in roles else None
+        self._index_disturbance = roles.index("disturbance") if "disturbance" in roles else None
         self._out_vrs = [self._resolve(name, role, ("output", "local")) for name, role in outputs]
         self._parameters = self._resolve_parameters(parameters or {})
 
@@ -266,10 +268,10 @@ class Plant:
 
     # -- the loop ------------------------------------------------------------------------------------
 
-    def _call(self, name: str, fn: Callable[[], Any]) -> Any:
+    def _call(self, name: str, fn: Callable[..., Any], *args: Any) -> Any:
         """The one choke point: run an FMI call and turn a bad status into a PlantError."""
         try:
-            return fn()
+            return fn(*args)
         except FMICallException as exc:
             label = STATUS[exc.status] if 0 <= exc.status < len(STATUS) else str(exc.status)
             last = f": {self.messages[-1]}" if self.messages else ""
@@ -282,13 +284,14 @@ class Plant:
 
     def read(self) -> Outputs:
         self._call(self._names[0], self._get)
-        values = dict(zip(self._out_roles, self._values))
-        position = values["position"]
+        values = self._values
+        position = values[0]
         if not math.isfinite(position):
             raise PlantError(
                 f"{self.path.name}: output {self.mapping.position!r} is {position} at t = {self.time:g} s"
             )
-        return Outputs(position, values.get("velocity", math.nan), values.get("disturbance", math.nan))
+        iv, id_ = self._index_velocity, self._index_disturbance
+        return Outputs(position, math.nan if iv is None else values[iv], math.nan if id_ is None else values[id_])
 
     def set_input(self, u: float) -> None:
         self._u[0] = u
@@ -296,7 +299,7 @@ class Plant:
 
     def step(self, h: float) -> None:
         t = self.time
-        self._call(self._names[2], lambda: self._advance(t, h))
+        self._call(self._names[2], self._advance, t, h)
         self.time = t + h
 
     # -- tear-down -----------------------------------------------------------------------------------
@@ -311,7 +314,9 @@ class Plant:
                         fmu.terminate()
                     except Exception:
                         pass  # the instance may already be in an error state; freeing is what matters
-                fmu.freeInstance()
+                fmu.freeInstance()  # also unloads the library
+            elif fmu is not None:
+                fmu.freeLibrary()  # instantiation failed: no instance, but the library is loaded
         finally:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
 

@@ -21,7 +21,7 @@ import numpy as np
 
 import controller as ctl
 from cosim import fmu as fmu_mod
-from cosim.recorders import Recorder, open_recorders
+from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario
 from cosim.signals import RunInfo, Signals
 from cosim.summary import RunSummary, summarize
@@ -114,43 +114,45 @@ def run(
     noise = np.random.default_rng(scenario.noise.seed).normal(0.0, scenario.noise.std, steps)
     arrays = {name: np.full(steps, np.nan) for name in _ARRAYS}
     moves = [ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves]
+    settings = scenario.controller_for(kind)
     stem = log_stem(scenario, kind, out) if kinds else None
+    log_paths = {k: log_file(stem, k) if stem is not None and k in kinds else None for k in ("rrd", "mcap")}
+    log_paths["summary"] = log_file(stem, "json") if stem is not None else None
     info = RunInfo(scenario.name, kind, dt, str(path), controller.n_max, scenario.source)
 
     with fmu_mod.Plant(path, mapping, scenario.plant.parameters) as plant:
         recorders = open_recorders(kinds, stem, info) if stem is not None else []
-        log_paths = {k: str(stem.with_suffix(f".{k}")) if k in kinds else None for k in ("rrd", "mcap")}
-        log_paths["summary"] = str(stem.with_suffix(".json")) if stem is not None else None
-        done, error, wall = 0, None, 0.0
+        error = None
         start = time.perf_counter()
         try:
             with _StopRequest().installed() as stop:
-                done = _loop(plant, controller, moves, noise, arrays, recorders, scenario, progress, stop)
+                _loop(plant, controller, moves, noise, arrays, recorders, (settings.u_min, settings.u_max), progress, stop)
         except KeyboardInterrupt:
-            error = f"interrupted at t = {_t_of(arrays, dt):g} s"
-        except (fmu_mod.PlantError, ctl.ControllerError) as exc:
+            error = f"interrupted at t = {_samples_done(arrays) * dt:g} s"
+        except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
             error = f"{exc}"
         except BaseException as exc:  # a bug: finalise the logs with what happened, then let it surface
             error = f"{type(exc).__name__}: {exc}"
             raise
         finally:
             wall = time.perf_counter() - start
-            if error is not None or done < steps:
-                done = int(np.count_nonzero(~np.isnan(arrays["current"])))
             summary = summarize(
-                scenario=scenario.name, controller=kind, fmu=str(path), dt=dt, n_min=scenario.controller_for(kind).n_min,
-                moves=moves, arrays=arrays, steps=done, settle_band=scenario.summary.settle_band,
-                rms_window=scenario.summary.rms_window, wall_time_s=wall,
-                status="ok" if error is None and done == steps else "failed",
-                error=error if error is not None else (None if done == steps else "the run stopped early"),
-                logs=log_paths,
+                scenario=scenario.name, controller=kind, fmu=str(path), dt=dt, n_min=settings.n_min,
+                moves=moves, arrays=arrays, steps=steps if error is None else _samples_done(arrays),
+                settle_band=scenario.summary.settle_band, rms_window=scenario.summary.rms_window,
+                wall_time_s=wall, status="ok" if error is None else "failed", error=error, logs=log_paths,
             )
-            _close(recorders, summary)
-            if stem is not None:
-                summary.write_json(stem.with_suffix(".json"))
+            closing_error = _finalise(recorders, summary)
     if summary.status != "ok":
         raise RunFailed(summary.error or "the run failed", summary)
+    if closing_error is not None:
+        raise RunFailed(f"the logs could not be finalised: {closing_error}", summary)
     return RunResult(summary, arrays)
+
+
+def log_file(stem: Path, kind: str) -> str:
+    """The log file of one kind next to `stem` (appending, not replacing: names may contain dots)."""
+    return f"{stem}.{kind}"
 
 
 class _StopRequest:
@@ -178,14 +180,27 @@ class _StopRequest:
             signal.signal(signal.SIGINT, previous)
 
 
-def _t_of(arrays: dict[str, np.ndarray], dt: float) -> float:
-    done = np.count_nonzero(~np.isnan(arrays["current"]))
-    return done * dt
+def _samples_done(arrays: dict[str, np.ndarray]) -> int:
+    """Samples the loop completed: a filled `current` marks one (it is written last)."""
+    return int(np.count_nonzero(~np.isnan(arrays["current"])))
 
 
-def _close(recorders: Sequence[Recorder], summary: RunSummary) -> None:
+def _finalise(recorders: Sequence[Recorder], summary: RunSummary) -> str | None:
+    """Write the summary JSON and close every recorder, each on its own: one that fails must not cost
+    the others their logs. Returns the first error, if any."""
+    first = None
+    path = summary.logs.get("summary")
+    if path is not None:
+        try:
+            summary.write_json(Path(path))
+        except OSError as exc:
+            first = f"{path}: {exc}"
     for recorder in recorders:
-        recorder.close(summary=summary.to_dict(), error=summary.error)
+        try:
+            recorder.close(summary=summary.to_dict(), error=summary.error)
+        except Exception as exc:  # noqa: BLE001 - any recorder failure; the others must still close
+            first = first or f"{type(recorder).__name__}: {exc}"
+    return first
 
 
 def _loop(
@@ -195,12 +210,12 @@ def _loop(
     noise: np.ndarray,
     a: dict[str, np.ndarray],
     recorders: Sequence[Recorder],
-    scenario: Scenario,
+    current_bounds: tuple[float, float],
     progress: Progress | None,
     stop: _StopRequest,
-) -> int:
+) -> None:
     dt, steps = controller.dt, noise.size
-    c = scenario.controller_for(controller.kind)
+    u_min, u_max = current_bounds
     first = plant.read()
     y0 = first.position + noise[0]
     controller.reset(y0)
@@ -228,8 +243,8 @@ def _loop(
         if recorders:
             signals = Signals(
                 t=t, position_ref=y_ref, position_measured=y, position_true=out.position, velocity=out.velocity,
-                current=u, current_min=c.u_min, current_max=c.u_max, disturbance_acting=out.disturbance,
-                disturbance_estimate=d_hat, current_target=float(step.u_ref[0]) if step.u_ref.size else 0.0,
+                current=u, current_min=u_min, current_max=u_max, disturbance_acting=out.disturbance,
+                disturbance_estimate=d_hat, current_target=float(step.u_ref[0]),
                 horizon=step.n, k_star=step.k_star, motion_time_remaining=step.k_star * dt,
                 solve_time_s=elapsed, qps=step.qps, iterations=step.iterations, status=step.status,
                 plan_position=step.y_plan[:, 0], plan_current=step.u_plan[:, 0],
@@ -239,4 +254,3 @@ def _loop(
         plant.step(dt)
         if progress is not None and (k % every == 0 or k == steps - 1):
             progress(k + 1, steps)
-    return steps

@@ -20,7 +20,9 @@ STYLE = {  # the paper's line styles
 
 def write_figures(runs, scenario, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    paths = [_fig4(runs, out / "fig4-motion.png", scenario.controller.u_min, scenario.controller.u_max)]
+    bounds = sorted({(scenario.controller_for(r.summary.controller).u_min,
+                      scenario.controller_for(r.summary.controller).u_max) for r in runs})
+    paths = [_fig4(runs, out / "fig4-motion.png", bounds)]
     with_estimate = [r for r in runs if np.isfinite(r.arrays["disturbance_estimate"]).any()]
     if with_estimate:
         arrival = max((m.time + m.motion_time for m in scenario.moves), default=0.0)
@@ -29,7 +31,7 @@ def write_figures(runs, scenario, out: Path) -> list[Path]:
     return paths
 
 
-def _fig4(runs, path: Path, u_min: float, u_max: float) -> Path:
+def _fig4(runs, path: Path, bounds: list[tuple[float, float]]) -> Path:
     fig, ax = plt.subplots(4, 1, figsize=(8, 9.5), sharex=True, constrained_layout=True)
     a0 = runs[0].arrays
     ax[0].step(a0["t"], a0["k_star"] * runs[0].summary.dt, where="post", color="k")
@@ -44,8 +46,9 @@ def _fig4(runs, path: Path, u_min: float, u_max: float) -> Path:
     ax[1].set_ylabel("position [m]")
     ax[1].set_title("(b) carriage position", loc="left", fontsize=9)
     ax[1].legend(fontsize=8, loc="lower right")
-    for bound in (u_min, u_max):
-        ax[2].axhline(bound, color="0.6", lw=0.8)
+    for u_min, u_max in bounds:
+        ax[2].axhline(u_min, color="0.6", lw=0.8)
+        ax[2].axhline(u_max, color="0.6", lw=0.8)
     ax[2].set_ylabel("current [A]")
     ax[2].set_title("(c) current (bounds in grey)", loc="left", fontsize=9)
     ax[3].set_yscale("symlog", linthresh=1e-3)
@@ -61,14 +64,16 @@ def _fig4(runs, path: Path, u_min: float, u_max: float) -> Path:
 
 def _fig_disturbance(runs, path: Path, t_from: float | None) -> Path:
     fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
+    def shown(a):
+        return np.ones_like(a["t"], bool) if t_from is None else a["t"] >= t_from
+
     a0 = runs[0].arrays
-    mask = np.ones_like(a0["t"], bool) if t_from is None else a0["t"] >= t_from
     if np.isfinite(a0["disturbance_acting"]).any():
-        ax.step(a0["t"][mask], a0["disturbance_acting"][mask], where="post", color="0.5", lw=1,
+        ax.step(a0["t"][shown(a0)], a0["disturbance_acting"][shown(a0)], where="post", color="0.5", lw=1,
                 label=f"acting ({STYLE[runs[0].summary.controller]['label']} run)")
     for r in runs:
         a = r.arrays
-        ax.plot(a["t"][mask], a["disturbance_estimate"][mask], **STYLE[r.summary.controller])
+        ax.plot(a["t"][shown(a)], a["disturbance_estimate"][shown(a)], **STYLE[r.summary.controller])
     ax.set_xlabel("time [s]")
     ax.set_ylabel("disturbance [A]")
     title = "Estimated disturbance" if t_from is None else "Estimated disturbance at the target (detail)"

@@ -142,7 +142,7 @@ class Scenario:
         return path if path.is_absolute() or self.base_dir is None else self.base_dir / path
 
 
-# Keys that are not dataclass fields of Scenario but may appear in files.
+# Fields of Scenario that the loader fills in; a file may not set them.
 _INTERNAL = {"source", "base_dir", "tuned"}
 
 
@@ -167,6 +167,8 @@ def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
     return scenario
 
 
+# The controller kinds, as controller.KINDS (a test keeps them equal); repeated here so that reading
+# a scenario or starting the CLI does not import numpy and scipy.
 KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
 
 
@@ -396,6 +398,9 @@ def _check(s: Scenario, lines: _KeyLines, origin: str) -> None:
         prefix = f"controller.by_kind.{kind}" if kind else "controller"
         if not c.model.dt > 0:
             fail(f"{prefix}.model.dt", f"expected a positive sample time, found {c.model.dt}")
+        samples = s.duration / c.model.dt
+        if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
+            fail("duration", f"expected a whole number (>= 1) of sample times {c.model.dt:g} s, found {s.duration:g} s")
         if not c.u_min < c.u_max:
             fail(f"{prefix}.u_max", f"expected u_min < u_max, found {c.u_min} and {c.u_max}")
         if not c.y_min < c.y_max:

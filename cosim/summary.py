@@ -2,9 +2,10 @@
 
 Definitions (also in the README):
 - energy: sum over the run of u_k^2 [A^2], Table I's E_loss / (Ts c);
-- error: reference minus true position; `rms_error_m` is the RMS of the measured error (reference
-  minus the noisy measurement, as the paper's Fig. 4(d)) over the last `rms_window` seconds, and
-  `rms_error_true_m` the same for the true position;
+- error: reference minus position; `rms_error_m` is the RMS of the measured error (reference minus
+  the noisy measurement) over the last `rms_window` seconds, the figure the paper reports at the
+  noise level (0.5 um); `rms_error_true_m` the same for the true position (as plotted in Fig. 4(d));
+- controller time: the wall time of each `controller.step` call, as the master measures it;
 - per move: the error at the requested arrival time (request + motion time), the settling time (from
   the request until |true error| stays inside `settle_band`), and for the EOMPC controllers the motion
   time achieved: the requested one, unless at some sample the horizon had to be longer than

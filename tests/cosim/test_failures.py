@@ -110,3 +110,25 @@ def test_interrupt_keeps_the_logs(tmp_path):
     mcap, rrd = read_mcap(stem.with_suffix(".mcap")), read_rrd(stem.with_suffix(".rrd"))
     assert mcap["t"].size == rrd["t"].size == round(t_stop / 0.01)
     assert read_mcap_summary(stem.with_suffix(".mcap"))["error"] == lines[0].removeprefix("Error: ")
+
+
+def test_a_recorder_failing_to_close_costs_the_others_nothing(tmp_path, monkeypatch):
+    """The real recorders and summary are finalised although another recorder's close() fails."""
+    real_open = master.open_recorders
+
+    class Broken:
+        def sample(self, t, s):
+            pass
+
+        def close(self, summary=None, error=None):
+            raise OSError("disk full")
+
+    monkeypatch.setattr(master, "open_recorders", lambda kinds, stem, info: [Broken(), *real_open(kinds, stem, info)])
+    with pytest.raises(master.RunFailed) as info:
+        master.run(scenario.load("motor"), out=tmp_path / "broken")
+    assert str(info.value) == "the logs could not be finalised: Broken: disk full"
+    summary = info.value.summary
+    assert summary.status == "ok" and summary.steps == 250
+    assert read_mcap(summary.logs["mcap"])["t"].size == read_rrd(summary.logs["rrd"])["t"].size == 250
+    assert read_mcap_summary(summary.logs["mcap"])["summary"]["energy_A2"] == summary.energy_A2
+    assert json.loads(open(summary.logs["summary"]).read())["energy_A2"] == summary.energy_A2

@@ -4,6 +4,7 @@ Behaviour per ../shared/SPEC.md section 5 and issue 4, on the built-in `paper` a
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,3 +111,14 @@ def test_fmi3_plant_gives_the_same_run(runs):
     fmi2 = runs["motor", "offset-free-eompc"]
     np.testing.assert_array_equal(fmi3.arrays["position_true"], fmi2.arrays["position_true"])
     assert fmi3.summary.energy_A2 == fmi2.summary.energy_A2
+
+
+def test_names_with_dots_keep_their_own_log_files(tmp_path):
+    s = scenario.load("paper", ["name=v1.2"])
+    paths = set()
+    for kind in ("offset-free-eompc", "eompc"):
+        logs = master.run(s, kind=kind, out=tmp_path).summary.logs
+        assert [logs[k].rsplit(".", 1)[1] for k in ("rrd", "mcap", "summary")] == ["rrd", "mcap", "json"]
+        assert all(Path(p).is_file() and Path(p).name.startswith(f"v1.2-{kind}-") for p in logs.values())
+        paths |= set(logs.values())
+    assert len(paths) == 6

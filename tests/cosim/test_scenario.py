@@ -121,3 +121,18 @@ def test_by_kind_tunes_one_controller_and_is_checked():
         with pytest.raises(sc.ScenarioError) as info:
             sc.load("motor", [override])
         assert str(info.value) == f"scenario 'motor': {message}"
+
+
+def test_the_kinds_are_the_controllers():
+    import controller
+
+    assert sc.KINDS == controller.KINDS
+
+
+@pytest.mark.parametrize(("duration", "found"), [("0.004", "0.004"), ("2.505", "2.505")])
+def test_duration_is_a_whole_number_of_samples(duration, found):
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load("paper", [f"duration={duration}"])
+    assert str(info.value) == (
+        f"scenario 'paper': duration (from --set): expected a whole number (>= 1) of sample times 0.01 s, found {found} s"
+    )
