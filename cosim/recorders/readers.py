@@ -20,7 +20,7 @@ from mcap.stream_reader import StreamReader
 from rerun.chunk import RrdReader
 
 from cosim.recorders.mcapfile import FIELD_OF_KEY
-from cosim.recorders.rrd import ENTITY_OF_FIELD, TIMELINE
+from cosim.recorders.rrd import FIELDS_OF_ENTITY, TIMELINE
 from cosim.signals import SCALAR_FIELDS
 
 
@@ -61,9 +61,13 @@ def _rrd_chunks(path: Path) -> list:
 
 
 def read_rrd(path: Path) -> dict[str, np.ndarray]:
-    """The scalar signals of a .rrd file written by `RerunRecorder`, keyed by `SCALAR_FIELDS`."""
+    """The scalar signals of a .rrd file written by `RerunRecorder`, keyed by `SCALAR_FIELDS`.
+
+    Each plotted entity holds several series: every row has one value per series, in the order of
+    `FIELDS_OF_ENTITY` (the entity's `SeriesLines` names them in the same order).
+    """
     path = Path(path)
-    field_of_entity = {"/" + entity: field for field, entity in ENTITY_OF_FIELD.items() if field in SCALAR_FIELDS}
+    fields_of = {"/" + entity: fields for entity, fields in FIELDS_OF_ENTITY.items()}
     times: dict[str, list[np.ndarray]] = {}
     values: dict[str, list[np.ndarray]] = {}
     try:
@@ -71,18 +75,22 @@ def read_rrd(path: Path) -> dict[str, np.ndarray]:
     except (OSError, ValueError) as exc:
         raise LogReadError(f"{path}: cannot read the recording: {exc}") from exc
     for chunk in chunks:
-        field = field_of_entity.get(chunk.entity_path)
-        if field is None or chunk.is_static or TIMELINE not in chunk.timeline_names:
+        fields = fields_of.get(chunk.entity_path)
+        if fields is None or chunk.is_static or TIMELINE not in chunk.timeline_names:
             continue
         batch = chunk.to_record_batch()
         names = batch.schema.names
         if "Scalars:scalars" not in names:
             continue
         scalars = batch.column(names.index("Scalars:scalars"))
-        if len(scalars.value_lengths().to_numpy(zero_copy_only=False).nonzero()[0]) != len(scalars):
-            raise LogReadError(f"{path}: {chunk.entity_path} has rows without a scalar")
-        times.setdefault(field, []).append(batch.column(names.index(TIMELINE)).cast("int64").to_numpy())
-        values.setdefault(field, []).append(scalars.flatten().to_numpy(zero_copy_only=False))
+        k = len(fields)
+        if scalars.null_count or np.any(scalars.value_lengths().to_numpy(zero_copy_only=False) != k):
+            raise LogReadError(f"{path}: {chunk.entity_path} has rows without exactly {k} scalars ({', '.join(fields)})")
+        t = batch.column(names.index(TIMELINE)).cast("int64").to_numpy()
+        rows = scalars.flatten().to_numpy(zero_copy_only=False).reshape(-1, k)
+        for j, field in enumerate(fields):
+            times.setdefault(field, []).append(t)
+            values.setdefault(field, []).append(rows[:, j])
     return _assemble(times, values, path)
 
 

@@ -1,21 +1,24 @@
 """The Rerun recorder: one .rrd file per run, with its default blueprint stored in the file.
 
-Entities (timeline `sim_time`, simulated seconds):
-- `motion_time/remaining`: the motion time T still to go (Fig. 4a)
-- `position/reference`, `position/measured`, `position/true` (Fig. 4b); `velocity`
-- `current/applied`, `current/min`, `current/max`, `current/target` (u_ref) (Fig. 4c)
-- `error/true` = reference - true position, `error/measured` = reference - measurement (Fig. 4d)
-- `disturbance/acting`, `disturbance/estimate` (Fig. 5 and 6)
-- `horizon/N`, `horizon/K_star`; `solver/solve_time_s`, `solver/qps`, `solver/iterations`,
-  `solver/status` (text, when it changes)
+Entities (timeline `sim_time`, simulated seconds), one per panel; each logs `rr.Scalars` with one
+value per series and row, named and coloured by a static `rr.SeriesLines` (see `PANELS`):
+- `motion_time`: the motion time T still to go (Fig. 4a)
+- `position`: reference, measured, true (Fig. 4b); `velocity`
+- `current`: applied, u_min, u_max, target u_ref (Fig. 4c)
+- `error`: reference - true position, reference - measurement (Fig. 4d)
+- `disturbance`: acting, estimate (Fig. 5 and 6)
+- `horizon`: N, K*; `solver`: solve time (s), QPs, iterations; `solver/status` (text, when it changes)
 - `plan/position`, `plan/current`: the controller's plan at each step, as bar charts (float32) over
   the time ahead k * dt
 - `run/scenario`, `run/summary` (static documents), `run/events` (the error of a failed run)
 
-All signals of a batch (`RRD_FLUSH_PERIOD_S`, 1 s simulated) go to Rerun as one Arrow record batch, one chunk per
-entity: two Rust calls per batch instead of one per sample and signal (`send_columns` costs about
-100 us a call). The recording stream's file sink writes each batch soon after; the stream is flushed
-(about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close, which writes the footer.
+All signals of a batch (`RRD_FLUSH_PERIOD_S`, 1 s simulated) go to Rerun as one Arrow record
+batch, which becomes one chunk per entity: ten chunks per batch. The SDK's costs are per chunk
+(about 80 us of CPU each, and some memory it keeps for every chunk written to a file,
+rerun-io/rerun#12623), which is why the series of a panel share one entity rather than one entity
+per series (20 chunks a batch before). The recording stream's file sink writes each batch soon
+after; the stream is flushed (about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close, which
+writes the footer.
 """
 
 from __future__ import annotations
@@ -43,28 +46,50 @@ _GREEN = (44, 160, 44)
 _RED = (214, 39, 40)
 _PURPLE = (148, 103, 189)
 
-# (field of Signals or derived, entity path, series name, colour)
-SERIES: tuple[tuple[str, str, str, tuple[int, int, int]], ...] = (
-    ("motion_time_remaining", "motion_time/remaining", "motion time remaining T (s)", _BLUE),
-    ("position_ref", "position/reference", "reference y_ref (m)", _GREY),
-    ("position_measured", "position/measured", "measured y (m)", _ORANGE),
-    ("position_true", "position/true", "true position (m)", _BLUE),
-    ("velocity", "velocity", "velocity (m/s)", _BLUE),
-    ("current", "current/applied", "applied current u (A)", _BLUE),
-    ("current_min", "current/min", "u_min (A)", _RED),
-    ("current_max", "current/max", "u_max (A)", _RED),
-    ("current_target", "current/target", "target u_ref (A)", _GREEN),
-    ("error", "error/true", "y_ref - true position (m)", _BLUE),
-    ("error_measured", "error/measured", "y_ref - measured (m)", _ORANGE),
-    ("disturbance_acting", "disturbance/acting", "acting disturbance d (A)", _RED),
-    ("disturbance_estimate", "disturbance/estimate", "estimated disturbance d^ (A)", _BLUE),
-    ("horizon", "horizon/N", "horizon N", _BLUE),
-    ("k_star", "horizon/K_star", "K* (samples to arrival)", _ORANGE),
-    ("solve_time_s", "solver/solve_time_s", "controller time (s)", _BLUE),
-    ("qps", "solver/qps", "QPs per step", _ORANGE),
-    ("iterations", "solver/iterations", "solver iterations", _GREEN),
+# The plotted signals, one entity per panel: each entity logs `rr.Scalars` with one value per series
+# and row (its series names and colours are logged once, statically, as `rr.SeriesLines`).
+# (entity path, ((field of Signals or derived, series name, colour), ...))
+PANELS: tuple[tuple[str, tuple[tuple[str, str, tuple[int, int, int]], ...]], ...] = (
+    ("motion_time", (("motion_time_remaining", "motion time remaining T (s)", _BLUE),)),
+    (
+        "position",
+        (
+            ("position_ref", "reference y_ref (m)", _GREY),
+            ("position_measured", "measured y (m)", _ORANGE),
+            ("position_true", "true position (m)", _BLUE),
+        ),
+    ),
+    (
+        "current",
+        (
+            ("current", "applied current u (A)", _BLUE),
+            ("current_min", "u_min (A)", _RED),
+            ("current_max", "u_max (A)", _RED),
+            ("current_target", "target u_ref (A)", _GREEN),
+        ),
+    ),
+    ("error", (("error", "y_ref - true position (m)", _BLUE), ("error_measured", "y_ref - measured (m)", _ORANGE))),
+    (
+        "disturbance",
+        (("disturbance_acting", "acting disturbance d (A)", _RED), ("disturbance_estimate", "estimated disturbance d^ (A)", _BLUE)),
+    ),
+    ("horizon", (("horizon", "horizon N", _BLUE), ("k_star", "K* (samples to arrival)", _ORANGE))),
+    (
+        "solver",
+        (
+            ("solve_time_s", "controller time (s)", _BLUE),
+            ("qps", "QPs per step", _ORANGE),
+            ("iterations", "solver iterations", _GREEN),
+        ),
+    ),
+    ("velocity", (("velocity", "velocity (m/s)", _BLUE),)),
 )
-ENTITY_OF_FIELD: dict[str, str] = {field: entity for field, entity, _, _ in SERIES}
+# (field, entity path, series name, colour), one per series
+SERIES: tuple[tuple[str, str, str, tuple[int, int, int]], ...] = tuple(
+    (field, entity, name, colour) for entity, series in PANELS for field, name, colour in series
+)
+# entity path -> the fields of its values, in order
+FIELDS_OF_ENTITY: dict[str, tuple[str, ...]] = {entity: tuple(field for field, _, _ in series) for entity, series in PANELS}
 PLAN_ENTITIES = ("plan/position", "plan/current")
 
 
@@ -144,7 +169,7 @@ _TENSOR_STRUCT: pa.StructType = _TENSOR_LIST.value_type
 _TENSOR_UNION: pa.UnionType = _TENSOR_STRUCT.field("buffer").type
 _F32_CODE = 10  # the F32 member of TensorBuffer: plans are for viewing, float32 halves the file
 _SCHEMA = pa.schema(
-    [_TIME_FIELD] + [_scalar_field(entity) for _, entity, _, _ in SERIES] + [_tensor_field(entity) for entity in PLAN_ENTITIES]
+    [_TIME_FIELD] + [_scalar_field(entity) for entity, _ in PANELS] + [_tensor_field(entity) for entity in PLAN_ENTITIES]
 )
 # Batches between two blocking flushes of the stream. The file sink writes each batch soon after it
 # is sent anyway; flushing costs about a millisecond, so it is done every few seconds only.
@@ -154,13 +179,15 @@ _FLUSH_EVERY_BATCHES = 10
 _EMPTY_UNION_CHILDREN = tuple(pa.array([], type=_TENSOR_UNION.field(i).type) for i in range(_TENSOR_UNION.num_fields))
 
 
-def _one_per_row(values: np.ndarray) -> pa.ListArray:
-    """A column of one-element lists, one per row: a scalar per sample.
+def _per_row(values: list[np.ndarray]) -> pa.ListArray:
+    """A column of `len(values)`-element lists, one per row: the entity's series at each sample.
 
-    Copies `values`: arrow would share the memory, which the sample buffer reuses while the
+    Builds a new array: arrow would share the memory, which the sample buffer reuses while the
     recording stream may still be encoding the chunk.
     """
-    return pa.ListArray.from_arrays(pa.array(np.arange(values.shape[0] + 1, dtype=np.int32)), pa.array(values.copy()))
+    k, n = len(values), values[0].shape[0]
+    flat = np.stack(values, axis=1).reshape(-1)  # row-major: the k values of row 0, then of row 1, ...
+    return pa.ListArray.from_arrays(pa.array(np.arange(0, (n + 1) * k, k, dtype=np.int32)), pa.array(flat))
 
 
 def _tensors(rows: np.ndarray) -> pa.ListArray:
@@ -210,8 +237,9 @@ class RerunRecorder:
         )
         if info.scenario_toml:
             rec.log("run/scenario", rr.TextDocument(f"```toml\n{info.scenario_toml}\n```", media_type="text/markdown"), static=True)
-        for _, entity, name, colour in SERIES:
-            rec.log(entity, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+        for entity, series in PANELS:
+            lines = rr.SeriesLines(colors=[c for _, _, c in series], names=[n for _, n, _ in series], widths=[1.5] * len(series))
+            rec.log(entity, lines, static=True)
         for entity, colour, n in (("plan/position", _BLUE, info.n_max + 1), ("plan/current", _GREEN, info.n_max)):
             # Static abscissa, colour and width only: static values would hide the plans of every step.
             # (The SDK's BarChart wants values, so they are built and left out.)
@@ -231,13 +259,13 @@ class RerunRecorder:
             return
         self._samples += len(batch)
         self._batches += 1
+        time = pa.array(batch.time_ns.astype("timedelta64[ns]"))
         columns = (
-            [pa.array(batch.time_ns.astype("timedelta64[ns]"))]
-            + [_one_per_row(batch.field(field)) for field, _, _, _ in SERIES]
+            [time]
+            + [_per_row([batch.field(field) for field, _, _ in series]) for _, series in PANELS]
             + [_tensors(batch.plan_position), _tensors(batch.plan_current)]
         )
-        record_batch = pa.RecordBatch.from_arrays(columns, schema=_SCHEMA)
-        self._rec.send_chunks(Chunk.from_record_batch(record_batch, index=TIMELINE))
+        self._rec.send_chunks(Chunk.from_record_batch(pa.RecordBatch.from_arrays(columns, schema=_SCHEMA), index=TIMELINE))
         self._write_status_changes(batch)
         if self._batches % _FLUSH_EVERY_BATCHES == 0:
             self._rec.flush()

@@ -29,6 +29,7 @@ from cosim.recorders import (
     read_rrd_summary,
 )
 from cosim.recorders.mcapfile import format_fixed
+from cosim.recorders.rrd import PANELS, PLAN_ENTITIES
 from cosim.signals import SCALAR_FIELDS
 
 N = 300  # 3 s at 100 Hz: six MCAP batches of 0.5 s, three Rerun batches of 1 s
@@ -80,9 +81,19 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
     assert result.returncode == 0, result.stdout + result.stderr
     reader = RrdReader(rrd)
     assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
-    entities = {chunk.entity_path for chunk in reader.stream().to_chunks()}
-    for entity in ("/position/true", "/current/target", "/error/true", "/disturbance/estimate", "/plan/position", "/run/summary"):
+    chunks = reader.stream().to_chunks()
+    entities = {chunk.entity_path for chunk in chunks}
+    for entity in ("/position", "/current", "/error", "/disturbance", "/plan/position", "/run/summary"):
         assert entity in entities
+    # One entity per panel, its series as the instances of one Scalars row, named statically.
+    temporal = [c for c in chunks if not c.is_static and c.entity_path not in ("/solver/status",)]
+    assert {c.entity_path for c in temporal} == {"/" + e for e, _ in PANELS} | {"/" + e for e in PLAN_ENTITIES}
+    assert len(temporal) == 3 * (len(PANELS) + len(PLAN_ENTITIES))  # three batches
+    for entity, series in PANELS:
+        rows = [c.to_record_batch().column("Scalars:scalars") for c in temporal if c.entity_path == "/" + entity]
+        assert sum(len(r) for r in rows) == N and all(set(r.value_lengths().to_pylist()) == {len(series)} for r in rows)
+        styles = [c.to_record_batch() for c in chunks if c.is_static and c.entity_path == "/" + entity]
+        assert [n for b in styles for n in b.column("SeriesLines:names").flatten().to_pylist()] == [n for _, n, _ in series]
     # The plans: one bar chart per step over the time ahead; the static part must hold no values
     # (static data hides the temporal data of the same component).
     plan_chunks = [c for c in reader.stream().to_chunks() if c.entity_path == "/plan/position"]
