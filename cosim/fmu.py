@@ -214,6 +214,10 @@ class Plant:
             self._fmu = FMU3Slave(**args)
             self._call("fmi3InstantiateCoSimulation", lambda: self._fmu.instantiate(
                 loggingOn=True, logMessage=lambda env, status, cat, msg: self._log(status, cat, msg)))
+        self._initialise(start_time)
+        self._prepare_hot_path()
+
+    def _initialise(self, start_time: float) -> None:
         for var, value in self._parameters:  # fixed and tunable parameters alike go in before initialisation
             self._set(var, value)
         if self.fmi_version == 2:
@@ -223,7 +227,20 @@ class Plant:
             self._call("fmi3EnterInitializationMode", lambda: self._fmu.enterInitializationMode(startTime=start_time))
             self._call("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
         self._initialised = True
-        self._prepare_hot_path()
+        self.time = start_time
+
+    def reset(self, parameters: dict[str, Any] | None = None, *, start_time: float = 0.0) -> None:
+        """Start over with new parameters, reusing the loaded FMU: no new extraction or library load
+        (loading the same library again and again is a known source of crashes in long sweeps)."""
+        resolved = self._resolve_parameters(parameters or {})
+        name = "fmi2Reset" if self.fmi_version == 2 else "fmi3Reset"
+        self._call(name, self._fmu.reset)
+        self._initialised = False
+        self._parameters = resolved
+        self.messages.clear()
+        if self.fmi_version == 2:
+            self._call("fmi2SetupExperiment", lambda: self._fmu.setupExperiment(startTime=start_time))
+        self._initialise(start_time)
 
     def _set(self, var: Any, value: Any) -> None:
         fmu, vr, v = self._fmu, [var.valueReference], value

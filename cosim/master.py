@@ -11,7 +11,7 @@ import math
 import signal
 import threading
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -100,13 +100,19 @@ def run(
     logs: Iterable[str] | None = None,
     out: Path | None = None,
     progress: Progress | None = None,
+    session: Session | None = None,
 ) -> RunResult:
-    """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says)."""
+    """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says).
+    With a `session`, the FMU instance and the prepared controller are reused from earlier runs."""
     kind = kind or scenario.controller.kind
-    controller = build_controller(scenario, kind)
+    controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
     path = plant_path(scenario, fmu)
     v = scenario.plant.variables
     mapping = fmu_mod.Mapping(v.input, v.position, v.velocity, v.disturbance)
+    if session is not None:
+        plant_context = nullcontext(session.plant(path, mapping, scenario.plant.parameters))
+    else:
+        plant_context = fmu_mod.Plant(path, mapping, scenario.plant.parameters)
     kinds = [k for k in ("rrd", "mcap") if getattr(scenario.logs, k)] if logs is None else list(logs)
 
     dt = controller.dt
@@ -120,7 +126,7 @@ def run(
     log_paths["summary"] = log_file(stem, "json") if stem is not None else None
     info = RunInfo(scenario.name, kind, dt, str(path), controller.n_max, scenario.source)
 
-    with fmu_mod.Plant(path, mapping, scenario.plant.parameters) as plant:
+    with plant_context as plant:
         recorders = open_recorders(kinds, stem, info) if stem is not None else []
         error = None
         start = time.perf_counter()
@@ -148,6 +154,46 @@ def run(
     if closing_error is not None:
         raise RunFailed(f"the logs could not be finalised: {closing_error}", summary)
     return RunResult(summary, arrays)
+
+
+class Session:
+    """Plants and controllers kept between the runs of one process, for sweeps: each FMU is extracted
+    and loaded once and reset for every run (no library reloads), each controller prepared once per
+    settings and reset by the run. Runs in one session are sequential. Use as a context manager."""
+
+    def __init__(self) -> None:
+        self._plants: dict[tuple, fmu_mod.Plant] = {}
+        self._controllers: dict[str, ctl.Controller] = {}
+
+    def plant(self, path: Path, mapping: fmu_mod.Mapping, parameters: dict) -> fmu_mod.Plant:
+        key = (str(Path(path).resolve()), mapping)
+        plant = self._plants.get(key)
+        if plant is None:
+            plant = self._plants[key] = fmu_mod.Plant(path, mapping, parameters)
+        else:
+            plant.reset(parameters)
+        return plant
+
+    def controller(self, scenario: Scenario, kind: str) -> ctl.Controller:
+        key = repr(scenario.controller_for(kind))  # settings are plain data: their repr identifies them
+        controller = self._controllers.get(key)
+        if controller is None:
+            controller = self._controllers[key] = build_controller(scenario, kind)
+        return controller
+
+    def run(self, scenario: Scenario, **options) -> RunResult:
+        return run(scenario, session=self, **options)
+
+    def close(self) -> None:
+        plants, self._plants = self._plants, {}
+        for plant in plants.values():
+            plant.close()
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def log_file(stem: Path, kind: str) -> str:

@@ -122,3 +122,20 @@ def test_names_with_dots_keep_their_own_log_files(tmp_path):
         assert all(Path(p).is_file() and Path(p).name.startswith(f"v1.2-{kind}-") for p in logs.values())
         paths |= set(logs.values())
     assert len(paths) == 6
+
+
+def test_a_session_reuses_plant_and_controller_and_gives_the_same_runs():
+    """Sweeps reuse one FMU instance (reset) and one prepared controller per settings."""
+    fresh = {m: master.run(scenario.load("motor", [f"plant.parameters.mass={m}"]), logs=[]) for m in (4.5, 5.5)}
+    with master.Session() as session:
+        reused = {}
+        for m in (4.5, 5.5, 4.5):
+            reused[m] = session.run(scenario.load("motor", [f"plant.parameters.mass={m}"]), logs=[])
+        assert len(session._plants) == 1 and len(session._controllers) == 1
+        (plant,) = session._plants.values()
+        unzipped = plant._unzipdir
+    for m in (4.5, 5.5):
+        np.testing.assert_array_equal(reused[m].arrays["position_true"], fresh[m].arrays["position_true"])
+        np.testing.assert_array_equal(reused[m].arrays["current"], fresh[m].arrays["current"])
+    assert fresh[4.5].summary.energy_A2 != fresh[5.5].summary.energy_A2  # the parameter did change the plant
+    assert not Path(unzipped).exists()  # closing the session removed the extracted FMU
