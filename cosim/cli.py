@@ -123,10 +123,31 @@ def _progress(label: str, enabled: bool) -> Iterator:
         yield update
 
 
-def _load(scenario: str, sets: tuple[str, ...]):
+def _load(scenario: str, sets: tuple[str, ...], model_file: Path | None = None):
     from cosim.scenario import load
 
-    return load(scenario, list(sets))
+    if model_file is not None and not Path(model_file).is_file():
+        raise UsageFailure(f"model file {str(model_file)!r} does not exist")
+    return load(scenario, list(sets), model_file=model_file)
+
+
+def _map_variables(s, input_name, output_name, velocity_name, disturbance_name):
+    """The scenario with the FMU variables named on the command line; naming the input or the
+    output maps a new FMU, whose optional outputs are then only those named too."""
+    from dataclasses import replace
+
+    if input_name is None and output_name is None and velocity_name is None and disturbance_name is None:
+        return s
+    v = s.plant.variables
+    new_fmu = input_name is not None or output_name is not None
+    variables = replace(
+        v,
+        input=input_name or v.input,
+        position=output_name or v.position,
+        velocity=velocity_name if velocity_name is not None else ("" if new_fmu else v.velocity),
+        disturbance=disturbance_name if disturbance_name is not None else ("" if new_fmu else v.disturbance),
+    )
+    return replace(s, plant=replace(s.plant, variables=variables))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -136,24 +157,37 @@ def _load(scenario: str, sets: tuple[str, ...]):
 @click.argument("scenario", default="motor", metavar="[SCENARIO]")
 @click.option("--controller", "kind", type=click.Choice(KINDS), help="Controller (default: the scenario's).")
 @click.option("--fmu", type=click.Path(path_type=Path), help="Use this FMU as the plant.")
+@click.option("--input", "input_name", metavar="NAME", help="FMU variable of the motor current [A].")
+@click.option("--output", "output_name", metavar="NAME", help="FMU variable of the measured position [m].")
+@click.option("--velocity", "velocity_name", metavar="NAME", help="FMU velocity output to log [m/s] (optional).")
+@click.option("--disturbance", "disturbance_name", metavar="NAME",
+              help="FMU output of the acting disturbance to log [A] (optional).")
+@click.option("--model", "model_file", type=click.Path(path_type=Path),
+              help="Controller model file ([model] dt, A, B, C), e.g. from `cosim identify`.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
 @click.option("--out", type=click.Path(path_type=Path), help="Log file stem or folder (default: logs/).")
 @click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
 @click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
-def run(scenario: str, kind: str | None, fmu: Path | None, sets: tuple[str, ...], out: Path | None,
-        no_logs: bool, json_out: bool) -> None:
+def run(scenario: str, kind: str | None, fmu: Path | None, input_name: str | None, output_name: str | None,
+        velocity_name: str | None, disturbance_name: str | None, model_file: Path | None,
+        sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
     """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
+
+    With --input/--output the FMU's variables are mapped by name: only those two are required;
+    velocity and disturbance are logged when named.
 
     \b
     Examples:
       cosim run
       cosim run paper --controller eompc
       cosim run motor --set moves.0.motion_time=0.3 --json
-      cosim run my.toml --fmu my_axis.fmu --out logs/trial1
+      cosim run --fmu axis.fmu --input i_q --output x_load --model axis.toml
+      cosim run my.toml --out logs/trial1
     """
     from cosim.master import run as run_scenario
 
-    s = _load(scenario, sets)
+    s = _load(scenario, sets, model_file)
+    s = _map_variables(s, input_name, output_name, velocity_name, disturbance_name)
     with _progress(f"{s.name} / {kind or s.controller.kind}", _progress_enabled(json_out)) as progress:
         result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)
     if json_out:

@@ -22,6 +22,9 @@ from fmpy.fmi1 import FMICallException
 
 STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
+# The unit each role must have where the FMU declares one (the master converts nothing).
+ROLE_UNITS = {"input": "A", "position": "m", "velocity": "m/s", "disturbance": "A"}
+
 
 class PlantError(RuntimeError):
     """The FMU failed during a run (a bad status, a NaN output)."""
@@ -124,13 +127,22 @@ class Plant:
                 f"{self.path.name} has no variable {name!r} for the {role}{hint} "
                 f"({wanted} it has: {_variables_text(self.md, causalities)})"
             )
+        wanted = "inputs" if role == "input" else "outputs"
         if var.causality not in causalities:
             raise FmuFileError(
                 f"{self.path.name}: variable {name!r} for the {role} has causality {var.causality!r}, "
-                f"expected {' or '.join(causalities)}"
+                f"expected {' or '.join(causalities)} ({wanted} it has: {_variables_text(self.md, causalities)})"
             )
         if var.type not in ("Real", "Float64"):
             raise FmuFileError(f"{self.path.name}: variable {name!r} for the {role} is {var.type}, expected a real")
+        unit = var.unit or getattr(var.declaredType, "unit", None)
+        if unit and unit != ROLE_UNITS[role]:
+            fitting = [f"{v.name} [{v.unit or getattr(v.declaredType, 'unit', None) or 'no unit'}]"
+                       for v in self.md.modelVariables if v.causality in causalities]
+            raise FmuFileError(
+                f"{self.path.name}: variable {name!r} for the {role} has unit {unit!r}, expected {ROLE_UNITS[role]!r} "
+                f"({'inputs' if role == 'input' else 'outputs'} it has: {', '.join(fitting) or 'none'})"
+            )
         return var.valueReference
 
     def _resolve_parameters(self, parameters: dict[str, Any]) -> list[tuple[Any, Any]]:

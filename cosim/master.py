@@ -108,7 +108,7 @@ def run(
     controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
     path = plant_path(scenario, fmu)
     v = scenario.plant.variables
-    mapping = fmu_mod.Mapping(v.input, v.position, v.velocity, v.disturbance)
+    mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
     if session is not None:
         plant_context = nullcontext(session.plant(path, mapping, scenario.plant.parameters))
     else:

@@ -36,8 +36,8 @@ class Variables:
 
     input: str = "u"  # the motor current the controller sets [A]
     position: str = "position"  # the measured position [m]
-    velocity: str | None = "velocity"  # optional, logged when present [m/s]
-    disturbance: str | None = "disturbance"  # optional acting disturbance, logged when present [A]
+    velocity: str = "velocity"  # optional, logged when present [m/s]; "" = none
+    disturbance: str = "disturbance"  # optional acting disturbance, logged when present [A]; "" = none
 
 
 @dataclass(frozen=True)
@@ -50,8 +50,10 @@ class Plant:
 
 @dataclass(frozen=True)
 class Model:
-    """The controller's discrete model x+ = A x + B u, y = C x."""
+    """The controller's discrete model x+ = A x + B u, y = C x; or `file`, a model file whose [model]
+    table has these keys (as `cosim identify` writes), relative to the scenario file."""
 
+    file: str | None = None
     dt: float = 0.01
     A: list[list[float]] = field(default_factory=lambda: [[1.8311, -0.8311], [1.0, 0.0]])
     B: list[list[float]] = field(default_factory=lambda: [[0.0156], [0.0]])
@@ -150,8 +152,11 @@ _INTERNAL = {"source", "base_dir", "tuned"}
 # Reading
 
 
-def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """A built-in scenario by name, or a scenario file, with `key=value` overrides applied."""
+def load(
+    name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = (), *, model_file: Path | None = None
+) -> Scenario:
+    """A built-in scenario by name, or a scenario file, with `key=value` overrides applied.
+    `model_file` replaces the controller's model by a model file (`cosim run --model`)."""
     text, origin, base_dir = _read_source(name_or_path)
     try:
         data = tomllib.loads(text)
@@ -159,12 +164,56 @@ def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
         raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
     for item in overrides:
         _apply_override(data, item)
-    lines = _KeyLines(text, [item.partition("=")[0].strip() for item in overrides])
+    keys = [item.partition("=")[0].strip() for item in overrides]
+    if model_file is not None:
+        data.setdefault("controller", {})["model"] = {"file": str(Path(model_file).resolve())}
+        keys.append("controller.model.file")
+    lines = _KeyLines(text, keys)
     scenario = _build(Scenario, data, (), lines, origin)
-    tuned = _tuned(data.get("controller", {}), scenario.controller.by_kind, lines, origin)
-    scenario = replace(scenario, source=text, base_dir=base_dir, tuned=tuned)
+    controller = _with_model_file(scenario.controller, data.get("controller", {}), base_dir, lines, origin)
+    tuned = {kind: _with_model_file(c, _merge(data.get("controller", {}), data["controller"]["by_kind"][kind]),
+                                    base_dir, lines, origin)
+             for kind, c in _tuned(data.get("controller", {}), scenario.controller.by_kind, lines, origin).items()}
+    scenario = replace(scenario, controller=controller, source=text, base_dir=base_dir, tuned=tuned)
     _check(scenario, lines, origin)
     return scenario
+
+
+def load_model(path: Path) -> Model:
+    """The [model] table of a model file (dt, A, B, C), checked like a scenario."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
+    except OSError as exc:
+        raise ScenarioError(f"model file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    lines = _KeyLines(text)
+    if "model" not in data:
+        raise ScenarioError(f"{path}: missing table [model] with dt, A, B, C")
+    table = data["model"]
+    missing = [key for key in ("dt", "A", "B", "C") if isinstance(table, dict) and key not in table]
+    if missing:
+        raise ScenarioError(f"{path}: model{lines.at(('model',))}: missing key {missing[0]!r}")
+    if isinstance(table, dict) and "file" in table:
+        raise ScenarioError(f"{path}: model.file{lines.at(('model', 'file'))}: a model file cannot point to another")
+    return _build(Model, table, ("model",), lines, str(path))
+
+
+def _with_model_file(c: Controller, raw: dict, base_dir: Path | None, lines: _KeyLines, origin: str) -> Controller:
+    if c.model.file is None:
+        return c
+    given = [key for key in ("dt", "A", "B", "C") if key in raw.get("model", {})]
+    if given:
+        raise ScenarioError(f"{_where(('controller', 'model', given[0]), lines, origin)}: "
+                            f"give either controller.model.file or the matrices, not both")
+    path = Path(c.model.file).expanduser()
+    if not path.is_absolute():
+        path = (base_dir or Path.cwd()) / path
+    if not path.is_file():
+        raise ScenarioError(f"{_where(('controller', 'model', 'file'), lines, origin)}: model file {str(path)!r} does not exist")
+    return replace(c, model=replace(load_model(path), file=str(path)))
 
 
 # The controller kinds, as controller.KINDS (a test keeps them equal); repeated here so that reading
@@ -205,7 +254,8 @@ def builtin_text(name: str) -> str:
 
 def _read_source(name_or_path: str | Path) -> tuple[str, str, Path | None]:
     if isinstance(name_or_path, str) and name_or_path in BUILTIN_SCENARIOS:
-        return builtin_text(name_or_path), f"scenario {name_or_path!r}", None
+        folder = Path(str(resources.files("cosim").joinpath("scenarios")))
+        return builtin_text(name_or_path), f"scenario {name_or_path!r}", folder
     path = Path(name_or_path)
     if not path.exists():
         if path.suffix != ".toml" and isinstance(name_or_path, str) and "/" not in name_or_path:

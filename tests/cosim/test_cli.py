@@ -155,3 +155,50 @@ def test_view_web_serves_on_loopback_until_interrupted(recording):
         _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     assert "Stopping the web viewer" in err
+
+
+def test_run_maps_an_fmu_by_variable_names(runner, fmu_dir):
+    import models
+
+    fmu = models.ensure_fmu("linear_motor", 3)
+    result = invoke(runner, "run", "--fmu", str(fmu), "--input", "u", "--output", "position", "--no-logs", "--json")
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["fmu"] == str(fmu)
+    assert summary["final_disturbance_acting_A"] is None  # not mapped, so not logged
+    assert summary["rms_error_m"] <= 1.5e-6
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--input", "u", "--output", "velocity"],
+         "linear_motor.fmu: variable 'velocity' for the position has unit 'm/s', expected 'm' (outputs it has: "
+         "position [m], velocity [m/s], disturbance [A], cogging [A], stuck [no unit])"),
+        (["--input", "position", "--output", "position"],
+         "linear_motor.fmu: variable 'position' for the input has causality 'output', expected input (inputs it has: u)"),
+        (["--input", "current", "--output", "position"],
+         "linear_motor.fmu has no variable 'current' for the input (inputs it has: u)"),
+        (["--input", "u", "--output", "position", "--velocity", "speed"],
+         "linear_motor.fmu has no variable 'speed' for the velocity (outputs it has: position, velocity, disturbance, cogging, stuck)"),
+    ],
+)
+def test_a_mapping_the_fmu_cannot_take_is_refused_before_the_run(runner, args, message):
+    result = invoke(runner, "run", *args, "--no-logs")
+    assert result.exit_code == 2
+    assert result.stderr == f"Error: {message}\n"
+
+
+def test_run_with_a_model_file(runner, tmp_path):
+    model = tmp_path / "axis.toml"
+    model.write_text("[model]\ndt = 0.01\nA = [[1.8311, -0.8311], [1.0, 0.0]]\nB = [[0.0156], [0.0]]\n"
+                     "C = [[0.0144, 0.0101]]\n")
+    paper = json.loads(invoke(runner, "run", "paper", "--no-logs", "--json").stdout)
+    from_file = json.loads(invoke(runner, "run", "paper", "--model", str(model), "--no-logs", "--json").stdout)
+    assert from_file["energy_A2"] == paper["energy_A2"]
+    model.write_text("[model]\ndt = 0.01\nA = [[1.0]]\nB = [[1.0], [0.0]]\n")
+    result = invoke(runner, "run", "--model", str(model), "--no-logs")
+    assert result.exit_code == 2
+    assert result.stderr == f"Error: {model}: model (line 1): missing key 'C'\n"
+    result = invoke(runner, "run", "--model", str(tmp_path / "none.toml"), "--no-logs")
+    assert result.stderr == f"Error: model file '{tmp_path / 'none.toml'}' does not exist\n"
