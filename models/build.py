@@ -25,7 +25,7 @@ from pathlib import Path
 from models import codegen
 from models.errors import BuildError
 
-PLANTS: tuple[str, ...] = ("linear_motor",)
+PLANTS: tuple[str, ...] = ("linear_motor", "flexible_axis")
 """Names of the plants that can be built, each a folder of ``models/``."""
 
 FMI_VERSIONS: tuple[int, ...] = (2, 3)

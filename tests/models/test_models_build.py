@@ -91,7 +91,7 @@ def test_default_fmu_dir_follows_the_environment(monkeypatch, tmp_path):
 
 
 def test_bad_arguments_name_the_expected_values():
-    with pytest.raises(ValueError, match=r"plant: expected one of \('linear_motor',\) but found 'two_mass'"):
+    with pytest.raises(ValueError, match=r"plant: expected one of \('linear_motor', 'flexible_axis'\) but found 'two_mass'"):
         build.build_fmu("two_mass")
     with pytest.raises(ValueError, match="fmi_version: expected one of \\(2, 3\\) but found 1"):
         build.fmu_path("linear_motor", 1)
@@ -146,11 +146,14 @@ def test_builds_from_a_package_folder_that_it_does_not_write_to(tmp_path):
     script = textwrap.dedent(f"""
         import models, sys
         assert models.__file__.startswith({str(site)!r}), models.__file__
-        print(models.build_all({str(tmp_path / "out")!r}))
+        print(" ".join(p.name for p in models.build_all({str(tmp_path / "out")!r})))
     """)
     env = {**os.environ, "PYTHONPATH": str(site), "PYTHONDONTWRITEBYTECODE": "1", "COSIM_FMU_DIR": ""}
     done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stderr
     assert sorted(str(p.relative_to(site)) for p in site.rglob("*")) == before
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["linear_motor.fmu", "linear_motor_fmi3.fmu"]
+    assert done.stdout.split() == ["linear_motor.fmu", "linear_motor_fmi3.fmu", "flexible_axis.fmu",
+                                   "flexible_axis_fmi3.fmu"]  # the linear motor first
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "flexible_axis.fmu", "flexible_axis_fmi3.fmu", "linear_motor.fmu", "linear_motor_fmi3.fmu"]
