@@ -60,14 +60,35 @@ def _rrd_chunks(path: Path) -> list:
         return RrdReader(path).stream().to_chunks()
 
 
+# The entities of files written before the series of a panel shared one entity: one series each.
+_RRD_ONE_SERIES_ENTITIES: dict[str, tuple[str, ...]] = {
+    "/motion_time/remaining": ("motion_time_remaining",),
+    "/position/reference": ("position_ref",),
+    "/position/measured": ("position_measured",),
+    "/position/true": ("position_true",),
+    "/current/applied": ("current",),
+    "/current/min": ("current_min",),
+    "/current/max": ("current_max",),
+    "/current/target": ("current_target",),
+    "/disturbance/acting": ("disturbance_acting",),
+    "/disturbance/estimate": ("disturbance_estimate",),
+    "/horizon/N": ("horizon",),
+    "/horizon/K_star": ("k_star",),
+    "/solver/solve_time_s": ("solve_time_s",),
+    "/solver/qps": ("qps",),
+    "/solver/iterations": ("iterations",),
+}
+
+
 def read_rrd(path: Path) -> dict[str, np.ndarray]:
     """The scalar signals of a .rrd file written by `RerunRecorder`, keyed by `SCALAR_FIELDS`.
 
     Each plotted entity holds several series: every row has one value per series, in the order of
-    `FIELDS_OF_ENTITY` (the entity's `SeriesLines` names them in the same order).
+    `FIELDS_OF_ENTITY` (the entity's `SeriesLines` names them in the same order). Files of the
+    earlier layout, one entity per series, read too.
     """
     path = Path(path)
-    fields_of = {"/" + entity: fields for entity, fields in FIELDS_OF_ENTITY.items()}
+    fields_of = {**_RRD_ONE_SERIES_ENTITIES, **{"/" + entity: fields for entity, fields in FIELDS_OF_ENTITY.items()}}
     times: dict[str, list[np.ndarray]] = {}
     values: dict[str, list[np.ndarray]] = {}
     try:

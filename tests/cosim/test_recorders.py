@@ -102,6 +102,27 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
     assert sum(c.num_rows for c in plan_chunks if not c.is_static) == N
 
 
+def test_read_rrd_reads_the_earlier_layout_of_one_entity_per_series(tmp_path, synthetic):
+    import rerun as rr
+
+    from cosim.recorders.readers import _RRD_ONE_SERIES_ENTITIES
+
+    samples = synthetic.run(150)
+    rec = rr.RecordingStream("cosim", recording_id="earlier-layout")
+    rec.save(tmp_path / "earlier.rrd")
+    for entity, (field,) in [*_RRD_ONE_SERIES_ENTITIES.items(), ("/velocity", ("velocity",))]:
+        for part in (samples[:100], samples[100:]):  # two batches
+            t = np.array([round(s.t * 1e9) for s in part], dtype="timedelta64[ns]")
+            rec.send_columns(
+                entity, indexes=[rr.TimeColumn("sim_time", duration=t)], columns=rr.Scalars.columns(scalars=written(part, field))
+            )
+    rec.flush()
+    rec.disconnect()
+    data = read_rrd(tmp_path / "earlier.rrd")
+    for name in SCALAR_FIELDS[1:]:
+        np.testing.assert_array_equal(data[name], written(samples, name), err_msg=name)
+
+
 def test_mcap_passes_rerun_mcap_check_and_the_mcap_reader(run_files):
     _, _, mcap, _ = run_files
     result = rerun_cli("mcap", "check", str(mcap))
