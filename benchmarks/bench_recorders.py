@@ -4,13 +4,17 @@ Prints median / p99 / max / mean wall time per sample for no recorder, each reco
 the process CPU time per sample (all threads, with Rerun's encoder and writer threads, close
 included), and the time of close(). The mean is what bounds the real-time factor: the writes happen
 once per batch, so the median is the cost of buffering a sample and p99/max that of writing a batch.
+With --memory S, also the growth of the process's resident set per 1000 simulated seconds while
+each recorder alone writes S simulated seconds (the Rerun SDK keeps memory per chunk written to a
+file, rerun-io/rerun#12623; without logs the growth is zero).
 
-    /work/venv/bin/python benchmarks/bench_recorders.py [--seconds 60] [--out DIR]
+    /work/venv/bin/python benchmarks/bench_recorders.py [--seconds 60] [--memory 1200] [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import tempfile
 import time
@@ -80,9 +84,36 @@ def time_run(kinds: tuple[str, ...], samples: list[Signals], folder: Path) -> tu
     return per_sample / 1e3, (clock() - start) / 1e3, cpu
 
 
+def rss_mib() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def memory_growth(kinds: tuple[str, ...], samples: list[Signals], seconds: float, folder: Path) -> float:
+    """RSS growth in MiB per 1000 simulated seconds (a line fitted after the first fifth of the run),
+    cycling through `samples` on an ever-increasing time."""
+    info = RunInfo(scenario="bench", controller="synthetic", dt=DT, fmu="none", n_max=N_MAX)
+    recorders = open_recorders(kinds, folder / ("memory-" + ("-".join(kinds) or "none")), info)
+    n = int(round(seconds / DT))
+    every = int(round(10.0 / DT))
+    points = []
+    for k in range(n):
+        s = samples[k % len(samples)]
+        for recorder in recorders:
+            recorder.sample(k * DT, s)
+        if k % every == 0:
+            points.append((k * DT, rss_mib()))
+    for recorder in recorders:
+        recorder.close()
+    t, mib = np.array(points).T
+    after = t >= seconds / 5
+    return float(np.polyfit(t[after], mib[after], 1)[0] * 1000)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per run")
+    parser.add_argument("--memory", type=float, default=0.0, help="simulated seconds per memory run (0: none)")
     parser.add_argument("--out", type=Path, default=None, help="folder for the log files (default: a temporary one)")
     args = parser.parse_args()
     samples = synthetic_samples(int(round(args.seconds / DT)))
@@ -99,6 +130,10 @@ def main() -> None:
                 f"{'+'.join(kinds) or 'none':<10} {statistics.median(us):8.1f} {np.percentile(us, 99):8.1f} "
                 f"{us.max():9.1f} {us.mean():8.1f} {cpu_us:7.1f} {close_us:9.0f}  {sizes}"
             )
+        if args.memory > 0:
+            print(f"RSS growth, MiB per 1000 simulated seconds ({args.memory:g} s written by each recorder alone)")
+            for kinds in ((), ("rrd",), ("mcap",)):
+                print(f"{'+'.join(kinds) or 'none':<10} {memory_growth(kinds, samples, args.memory, folder):8.2f}")
 
 
 if __name__ == "__main__":
