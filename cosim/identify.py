@@ -1,0 +1,425 @@
+"""A discrete LTI model of a plant FMU, identified from an experiment on the FMU itself.
+
+The experiment: an integrating axis drifts away under open-loop excitation, so the FMU is excited
+around a stabilising feedback, a P(D) loop on the measured position with a small gain, and a PRBS
+is added to the current it applies: u = e - kp (y_meas - y_start) - kd (y_meas[k] - y_meas[k-1]) / dt.
+The measured position carries seeded white noise, like the real encoder. The experiment stops with an
+`ExperimentError` as soon as the axis leaves the position band around its start.
+
+The fit is the plant from the recorded current u to the measured position y (the direct method of
+closed-loop identification; never from the excitation or the reference): an ARX(n, n) least-squares
+estimate starts an output-error refinement (`scipy.optimize.least_squares` on the simulation error).
+The feedback correlates u with the measurement noise, which biases a direct fit; with the excitation
+dominating u and micrometre noise on centimetre motion the bias is far below the model's accuracy.
+The model is realised in the controllable canonical form of the paper's model (A a companion matrix,
+B = [beta, 0, ...]', y = C x), with beta chosen so that |B| = |C|. The fit is reported on the last
+part of the record, which the fit did not see: the model is simulated over it from the state
+reconstructed from the samples just before it (not one-step-ahead prediction).
+
+Model files are TOML: a `[model]` table with the keys of a scenario's `[controller.model]` (dt, A, B,
+C) and an informational `[identification]` table.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.signal
+
+import controller as ctl
+from controller.model import as_matrix
+from cosim.fmu import Mapping, Plant
+
+__all__ = [
+    "IdentifySettings",
+    "Identification",
+    "IdentifyError",
+    "ExperimentError",
+    "ModelFileError",
+    "identify",
+    "fit",
+    "write_model",
+    "read_model",
+]
+
+
+class IdentifyError(ValueError):
+    """An identification that cannot be done as asked: a bad order, setting or too little data."""
+
+
+class ExperimentError(RuntimeError):
+    """The identification experiment failed on the FMU, e.g. the axis left its position band."""
+
+
+class ModelFileError(ValueError):
+    """A model file that cannot be read or is not a valid model; the message names the key."""
+
+
+@dataclass(frozen=True)
+class IdentifySettings:
+    """The identification experiment and fit. Units are those of the FMU's input and output (A, m)."""
+
+    duration: float = 20.0  # experiment length [s], rounded to whole sample times
+    amplitude: float = 1.5  # PRBS excitation added to the current, +-amplitude [A]
+    clock: float = 0.1  # PRBS clock period, the shortest time the excitation holds a level [s]
+    band: float = 0.1  # half-width of the position band around the start the axis must stay in [m]
+    kp: float = 30.0  # stabilising feedback gain on the measured position [A/m]; 0: open loop
+    kd: float = 0.0  # derivative gain of that feedback on the measured position [A s/m]
+    noise_std: float = 0.5e-6  # measurement noise on the position, like the real encoder [m]
+    seed: int = 1  # seed of the excitation and of the measurement noise
+    validation_fraction: float = 0.3  # last part of the record held out for validation, in (0, 1)
+    integrator: bool = False  # constrain one pole at z = 1 (an integrating axis)
+
+    def __post_init__(self) -> None:
+        def fail(name: str, expected: str) -> None:
+            raise IdentifyError(f"settings.{name}: expected {expected} but found {getattr(self, name)!r}")
+
+        def number(name: str) -> float:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                fail(name, "a finite number")
+            return float(value)
+
+        for name in ("duration", "amplitude", "clock", "band"):
+            if not number(name) > 0.0:
+                fail(name, "a positive number")
+        if number("noise_std") < 0.0:
+            fail("noise_std", "a number >= 0")
+        number("kp")
+        number("kd")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            fail("seed", "an integer >= 0")
+        if not 0.0 < number("validation_fraction") < 1.0:
+            fail("validation_fraction", "a fraction in (0, 1)")
+        if not isinstance(self.integrator, bool):
+            fail("integrator", "true or false")
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """An identified model, how well it predicts data it was not fitted to, and the experiment."""
+
+    model: ctl.LTIModel  # x+ = A x + B u, y = C x, sample time model.dt
+    poles: np.ndarray  # eigenvalues of model.A (complex), largest magnitude first
+    dc_gain: float  # velocity gain [m/s per A] when dc_gain_kind == "velocity", else static gain [m/A]
+    dc_gain_kind: str  # "velocity": ((z - 1) G(z) / dt) at z = 1, for an integrating model; "static": G(1)
+    nrmse: float  # |y - y_sim| / |y - mean y| on the validation segment (simulated, not predicted)
+    fit_percent: float  # 100 (1 - nrmse)
+    t: np.ndarray  # experiment sample times [s]
+    u: np.ndarray  # current applied at each sample (feedback plus excitation) [A]
+    y: np.ndarray  # measured position at each sample (with the measurement noise) [m]
+    excitation: np.ndarray  # the PRBS part of u [A]
+    validation_start: int  # index of the first validation sample
+    y_simulated: np.ndarray  # model output over the validation segment, y[validation_start:] [m]
+    fmu: str  # the FMU identified
+    order: int  # model order n
+    parameters: dict[str, Any] = field(default_factory=dict)  # FMU parameters set for the experiment
+    settings: IdentifySettings = field(default_factory=IdentifySettings)
+
+
+def identify(
+    fmu: Path,
+    mapping: Mapping,
+    *,
+    order: int = 2,
+    dt: float = 0.01,
+    parameters: dict[str, Any] | None = None,
+    settings: IdentifySettings = IdentifySettings(),
+) -> Identification:
+    """Run the identification experiment on `fmu` and fit a model of `order` with sample time `dt`.
+
+    Example: ``identify(models.ensure_fmu("linear_motor", 2), Mapping("u", "position"),
+    parameters={"friction_model": "off"}).poles`` gives about [1, 0.8311].
+    """
+    if isinstance(order, bool) or not isinstance(order, int) or order < 1:
+        raise IdentifyError(f"order: expected an integer >= 1 but found {order!r}")
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0.0:
+        raise IdentifyError(f"dt: expected a positive sample time in s but found {dt!r}")
+    if not isinstance(settings, IdentifySettings):
+        raise IdentifyError(f"settings: expected IdentifySettings but found {type(settings).__name__}")
+    n_samples = int(round(settings.duration / dt))
+    n_val = int(round(settings.validation_fraction * n_samples))
+    n_est = n_samples - n_val
+    needed = 10 * (2 * order + 1)  # ten samples per fitted parameter (a, b and the initial state)
+    if min(n_est, n_val) < needed:
+        raise IdentifyError(
+            f"not enough data: {n_est} estimation and {n_val} validation samples for order {order}, "
+            f"expected at least {needed} of each (a longer duration or a shorter sample time)"
+        )
+    parameters = dict(parameters or {})
+    t, u, y, e = _experiment(Path(fmu), mapping, dt, n_samples, parameters, settings)
+
+    model = fit(u[:n_est], y[:n_est], order=order, dt=dt, integrator=settings.integrator)
+    y_sim = _simulate_from_past(model, u, y, n_est)
+    y_val = y[n_est:]
+    nrmse = float(np.linalg.norm(y_val - y_sim) / np.linalg.norm(y_val - y_val.mean()))
+    poles = np.linalg.eigvals(model.A)
+    poles = poles[np.argsort(-np.abs(poles), kind="stable")]
+    dc_gain, kind = _dc_gain(model, poles, n_samples)
+    for arr in (t, u, y, e, y_sim, poles):
+        arr.setflags(write=False)
+    return Identification(
+        model=model, poles=poles, dc_gain=dc_gain, dc_gain_kind=kind, nrmse=nrmse,
+        fit_percent=100.0 * (1.0 - nrmse), t=t, u=u, y=y, excitation=e, validation_start=n_est,
+        y_simulated=y_sim, fmu=str(fmu), order=order, parameters=parameters, settings=settings,
+    )
+
+
+# -- the experiment ---------------------------------------------------------------------------------
+
+
+def _prbs(n_samples: int, clock: int, rng: np.random.Generator) -> np.ndarray:
+    """A +-1 maximum-length sequence (scipy), each bit held `clock` samples, from a seeded state."""
+    bits_needed = -(-n_samples // clock)
+    nbits = min(max(int(math.ceil(math.log2(bits_needed + 1))), 4), 32)
+    state = rng.integers(0, 2, nbits)
+    state[rng.integers(nbits)] = 1  # the all-zero state is the one state that does not run
+    seq, _ = scipy.signal.max_len_seq(nbits, state=state, length=bits_needed)
+    return np.repeat(2.0 * seq - 1.0, clock)[:n_samples]
+
+
+def _experiment(
+    path: Path, mapping: Mapping, dt: float, n_samples: int, parameters: dict[str, Any], s: IdentifySettings
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Excite the FMU around the feedback loop; the sample times, currents, measurements, excitation."""
+    rng = np.random.default_rng(s.seed)
+    excitation = s.amplitude * _prbs(n_samples, max(1, round(s.clock / dt)), rng)
+    noise = rng.normal(0.0, s.noise_std, n_samples)
+    t = np.arange(n_samples) * dt
+    u = np.empty(n_samples)
+    y = np.empty(n_samples)
+    only_position = Mapping(mapping.input, mapping.position, velocity=None, disturbance=None)
+    with Plant(path, only_position, parameters, instance_name="identify") as plant:
+        start = plant.read().position
+        previous = start + noise[0]
+
+        def position_in_band() -> float:
+            position = plant.read().position
+            if abs(position - start) > s.band:
+                raise ExperimentError(
+                    f"the axis left the position band {start:g} +- {s.band:g} m at t = {plant.time:.2f} s "
+                    f"(position {position:.6g} m): lower settings.amplitude or raise settings.kp"
+                )
+            return position
+
+        for k in range(n_samples):
+            y[k] = measured = position_in_band() + noise[k]
+            u[k] = excitation[k] - s.kp * (measured - start) - s.kd * (measured - previous) / dt
+            previous = measured
+            plant.set_input(u[k])
+            plant.step(dt)
+        position_in_band()  # where the last current left the axis
+    return t, u, y, excitation
+
+
+# -- the fit ----------------------------------------------------------------------------------------
+
+
+def fit(u: np.ndarray, y: np.ndarray, *, order: int, dt: float, integrator: bool = False) -> ctl.LTIModel:
+    """The model of `order` from input `u` to output `y` (one value per sample, starting near rest).
+
+    ARX(n, n) least squares (on the differenced output when `integrator` fixes a pole at z = 1), then
+    output-error refinement of the polynomials and the initial state on the simulation error.
+    """
+    u = np.asarray(u, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = order
+    # Deviations from the start: a constant offset is no state of a stable model. With the pole at 1
+    # fixed, the stable rest B / A' is fitted to the differenced output: its simulation error stays
+    # bounded where an integrated one would drift with every unmodelled force (friction).
+    target = np.diff(y, prepend=y[0]) if integrator else y - y[0]
+    n_den = n - 1 if integrator else n  # free denominator coefficients
+    a0, b0 = _arx(u, target, n_den, n)
+
+    def residuals(theta: np.ndarray) -> np.ndarray:
+        num, den = np.concatenate(([0.0], theta[n_den:n_den + n])), np.concatenate(([1.0], theta[:n_den]))
+        # lfilter's state is that of the transposed direct form II, an observable canonical form
+        return scipy.signal.lfilter(num, den, u, zi=theta[n_den + n:])[0] - target
+
+    theta0 = np.concatenate((a0, b0, np.zeros(n)))
+    theta = scipy.optimize.least_squares(residuals, theta0, x_scale="jac", method="trf").x
+    num, den = np.concatenate(([0.0], theta[n_den:n_den + n])), np.concatenate(([1.0], theta[:n_den]))
+    if integrator:
+        den = np.convolve(den, [1.0, -1.0])
+    return _realise(num, den, dt)
+
+
+def _arx(u: np.ndarray, y: np.ndarray, na: int, nb: int) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares y[k] = -a1 y[k-1] - ... - a_na y[k-na] + b1 u[k-1] + ... + b_nb u[k-nb]."""
+    lag = max(na, nb)
+    rows = range(lag, len(y))
+    phi = np.array([np.concatenate((-y[k - na:k][::-1], u[k - nb:k][::-1])) for k in rows])
+    theta, *_ = scipy.linalg.lstsq(phi, y[lag:])
+    return theta[:na], theta[na:]
+
+
+def _realise(num: np.ndarray, den: np.ndarray, dt: float) -> ctl.LTIModel:
+    """Controllable canonical form (scipy tf2ss), B = [beta, 0, ...]', C scaled by 1/beta, |B| = |C|."""
+    A, B, C, _ = scipy.signal.tf2ss(num[1:], den)  # num[0] = 0: strictly proper
+    beta = math.sqrt(float(np.linalg.norm(C))) or 1.0
+    return ctl.LTIModel(A=A, B=B * beta, C=C / beta, dt=dt)
+
+
+def _simulate_from_past(model: ctl.LTIModel, u: np.ndarray, y: np.ndarray, start: int) -> np.ndarray:
+    """The model's output from `start` on, from the state reconstructed from the samples before it.
+
+    The state at `start - w` is the least-squares fit of w = 4 n past measurements given the inputs;
+    it is then propagated to `start`, and the model is simulated (scipy dlsim) over the rest.
+    """
+    A, B, C, D = model.A, model.B, model.C, model.D
+    w = min(4 * model.n, start)
+    k0 = start - w
+    system = (A, B, C, D, model.dt)
+    forced = scipy.signal.dlsim(system, u[k0:start], x0=np.zeros(model.n))[1][:, 0] if w > 1 else np.zeros(w)
+    obs = np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(w)])
+    x, *_ = scipy.linalg.lstsq(obs, y[k0:start] - forced)
+    for k in range(k0, start):
+        x = A @ x + B[:, 0] * u[k]
+    _, y_sim, _ = scipy.signal.dlsim(system, u[start:], x0=x)
+    return y_sim[:, 0]
+
+
+def _dc_gain(model: ctl.LTIModel, poles: np.ndarray, n_samples: int) -> tuple[float, str]:
+    """The static gain G(1), or for a model with a pole at 1 the velocity gain ((z - 1) G(z) / dt)(1).
+
+    A real pole counts as the integrator when its time constant is longer than the experiment
+    (|1 - p| < 1 / samples): no experiment of that length tells the two apart.
+    """
+    # SISO, D = 0: C adj(zI - A) B = det(zI - A + B C) - det(zI - A), without ss2tf's leading ~0 term
+    num = np.poly(model.A - model.B @ model.C) - np.poly(model.A)
+    den = np.poly(model.A)
+    nearest = poles[np.argmin(np.abs(poles - 1.0))]
+    if abs(nearest - 1.0) < 1.0 / n_samples:
+        rest = np.real(np.poly(np.delete(poles, np.argmin(np.abs(poles - 1.0)))))
+        return float(np.polyval(num, 1.0) / np.polyval(rest, 1.0) / model.dt), "velocity"
+    return float(np.polyval(num, 1.0) / np.polyval(den, 1.0)), "static"
+
+
+# -- model files ------------------------------------------------------------------------------------
+
+
+def _toml_value(value: Any) -> str:
+    """A TOML value for floats, ints, bools, strings, lists (repr of a float round-trips exactly)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML form for {type(value).__name__}")
+
+
+def write_model(path: Path, identification: Identification) -> Path:
+    """Write the identified model as a TOML model file; returns the path.
+
+    Python's standard library reads TOML but does not write it, and the few value types needed here
+    do not justify a dependency: `_toml_value` writes them.
+    """
+    result, model = identification, identification.model
+    s = result.settings
+    lines = [
+        f"# Identified from {Path(result.fmu).name} by cosim identify: x+ = A x + B u, y = C x",
+        "[model]",
+        f"dt = {_toml_value(model.dt)}",
+        f"A = {_toml_value(model.A.tolist())}",
+        f"B = {_toml_value(model.B.tolist())}",
+        f"C = {_toml_value(model.C.tolist())}",
+        "",
+        "[identification]  # informational: how the model was obtained",
+        f"fmu = {_toml_value(str(result.fmu))}",
+        f"date = {_toml_value(datetime.now(timezone.utc).isoformat(timespec='seconds'))}",
+        f"order = {result.order}",
+        f"poles_real = {_toml_value(result.poles.real.tolist())}",
+        f"poles_imag = {_toml_value(result.poles.imag.tolist())}",
+        f"dc_gain = {_toml_value(result.dc_gain)}",
+        f"dc_gain_kind = {_toml_value(result.dc_gain_kind)}  # velocity: m/s per A; static: m per A",
+        f"fit_percent = {_toml_value(result.fit_percent)}  # on the validation segment, simulated",
+        f"nrmse = {_toml_value(result.nrmse)}",
+        "",
+        "[identification.settings]",
+        *(f"{f.name} = {_toml_value(getattr(s, f.name))}" for f in fields(s)),
+    ]
+    if result.parameters:
+        lines += ["", "[identification.parameters]"]
+        lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in result.parameters.items()]
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _toml_key(key: str) -> str:
+    bare = key.replace("_", "").replace("-", "").isalnum() and key.isascii()
+    return key if bare else _toml_value(key)
+
+
+def read_model(path: Path) -> ctl.LTIModel:
+    """The `[model]` table of a model file (or a scenario-like file) as a single-input single-output LTIModel."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelFileError(f"model file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelFileError(f"model file {str(path)!r} cannot be read: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelFileError(f"{path.name}: not valid TOML: {exc}") from None
+    table = data.get("model")
+    if not isinstance(table, dict):
+        raise ModelFileError(f"{path.name}: expected a [model] table with dt, A, B and C")
+    for key in ("dt", "A", "B", "C"):
+        if key not in table:
+            raise ModelFileError(f"{path.name}: model.{key}: missing")
+    unknown = sorted(set(table) - {"dt", "A", "B", "C"})
+    if unknown:
+        raise ModelFileError(f"{path.name}: model.{unknown[0]}: unknown key, expected dt, A, B and C")
+    dt = table["dt"]
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ModelFileError(f"{path.name}: model.dt: expected a positive sample time in s but found {dt!r}")
+
+    def matrix(key: str, shape: tuple[int | None, int | None]) -> np.ndarray:
+        value = table[key]
+        try:
+            if not isinstance(value, list) or any(isinstance(v, (bool, str, dict)) for v in _flat(value)):
+                raise ValueError
+            arr = np.array(value, dtype=float)
+        except (ValueError, TypeError):
+            raise ModelFileError(
+                f"{path.name}: model.{key}: expected a matrix (a list of rows of numbers) but found {value!r}"
+            ) from None
+        if arr.ndim != 2:
+            raise ModelFileError(f"{path.name}: model.{key}: expected a matrix (a list of rows) but found {value!r}")
+        try:
+            return as_matrix(f"model.{key}", arr, shape)
+        except ctl.ShapeError as exc:
+            raise ModelFileError(f"{path.name}: {exc}") from None
+
+    A = matrix("A", (None, None))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ModelFileError(f"{path.name}: model.A: expected a square matrix but found shape {A.shape}")
+    B = matrix("B", (n, 1))
+    C = matrix("C", (1, n))
+    return ctl.LTIModel(A=A, B=B, C=C, dt=float(dt))
+
+
+def _flat(value: Any) -> list[Any]:
+    return [w for v in value for w in (_flat(v) if isinstance(v, list) else [v])]

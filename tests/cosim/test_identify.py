@@ -1,0 +1,268 @@
+"""System identification on the real linear-motor FMU, the fit on analytic data, and model files."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal
+
+import controller as ctl
+from cosim import identify as idm
+from cosim.fmu import Mapping
+
+MAPPING = Mapping("u", "position", velocity=None, disturbance=None)
+DT = 0.01
+# The mass-damper behind the paper's model (SPEC section 2): m = 5 kg, b = 92.5 N s/m, Kf = 20.93 N/A.
+MASS, DAMPING, FORCE_CONSTANT = 5.0, 92.5, 20.93
+TRUE_POLES = np.array([1.0, math.exp(-DAMPING / MASS * DT)])  # 1 and 0.8311
+VELOCITY_GAIN = FORCE_CONSTANT / DAMPING  # 0.2263 m/s per A
+
+
+@pytest.fixture(scope="module")
+def fmu() -> Path:
+    import models
+
+    return models.ensure_fmu("linear_motor", 2)
+
+
+@pytest.fixture(scope="module")
+def frictionless(fmu: Path) -> idm.Identification:
+    return idm.identify(fmu, MAPPING, order=2, dt=DT, parameters={"friction_model": "off"})
+
+
+@pytest.fixture(scope="module")
+def physical(fmu: Path) -> idm.Identification:
+    return idm.identify(fmu, MAPPING, order=2, dt=DT, parameters={"friction_model": "physical"})
+
+
+def numerator(model: ctl.LTIModel) -> np.ndarray:
+    """b1 z^(n-1) + ... + bn of a SISO model with D = 0."""
+    return (np.poly(model.A - model.B @ model.C) - np.poly(model.A))[1:]
+
+
+# -- the built-in linear motor -----------------------------------------------------------------------
+
+
+def test_frictionless_motor_gives_the_papers_poles_and_velocity_gain(frictionless: idm.Identification) -> None:
+    result = frictionless
+    assert result.poles.real == pytest.approx(TRUE_POLES, rel=0.01)
+    assert np.all(result.poles.imag == 0.0)
+    assert result.dc_gain_kind == "velocity"
+    assert result.dc_gain == pytest.approx(VELOCITY_GAIN, rel=0.01)
+    assert result.dc_gain == pytest.approx(0.2263, rel=0.01)  # the figure SPEC section 2 quotes
+
+
+def test_frictionless_motor_is_its_exact_zero_order_hold_model(frictionless: idm.Identification) -> None:
+    # With friction off the FMU is the exact ZOH solution of the mass-damper (its README): the fit,
+    # from closed-loop data with 0.5 um noise, must find that transfer function, not just its poles.
+    zoh = ctl.LTIModel.from_continuous(
+        [[0.0, 1.0], [0.0, -DAMPING / MASS]], [[0.0], [FORCE_CONSTANT / MASS]], [[1.0, 0.0]], dt=DT
+    )
+    assert numerator(frictionless.model) == pytest.approx(numerator(zoh), rel=1e-3)  # 0.000197 z + 0.000185
+    assert np.poly(frictionless.model.A) == pytest.approx(np.poly(zoh.A), abs=1e-5)
+
+
+def test_frictionless_fit_on_held_out_data(frictionless: idm.Identification) -> None:
+    result = frictionless
+    k = result.validation_start
+    assert k == pytest.approx(0.7 * len(result.t), abs=1)
+    assert result.y_simulated.shape == result.y[k:].shape
+    assert result.fit_percent > 95.0
+    assert result.nrmse == pytest.approx(1.0 - result.fit_percent / 100.0)
+    direct = np.linalg.norm(result.y[k:] - result.y_simulated) / np.linalg.norm(result.y[k:] - result.y[k:].mean())
+    assert result.nrmse == pytest.approx(direct)
+
+
+def test_the_axis_stays_in_its_band_and_the_record_is_complete(
+    frictionless: idm.Identification, physical: idm.Identification
+) -> None:
+    for result in (frictionless, physical):
+        s = result.settings
+        n = round(s.duration / DT)
+        assert result.t == pytest.approx(np.arange(n) * DT)
+        assert result.u.shape == result.y.shape == result.excitation.shape == (n,)
+        assert np.max(np.abs(result.y - result.y[0])) < s.band
+        assert np.max(np.abs(result.y - result.y[0])) > 0.1 * s.band  # and it did move
+        assert set(np.unique(result.excitation)) == {-s.amplitude, s.amplitude}
+        # u is what the plant got: excitation plus the position feedback (kd = 0 by default)
+        assert result.u == pytest.approx(result.excitation - s.kp * (result.y - result.y[0]), abs=1e-4)
+
+
+def test_physical_friction_poles_within_a_few_percent(physical: idm.Identification) -> None:
+    # Stick-slip friction (0.3 A) is no LTI effect: the fit reads it as a slightly leaky integrator
+    # (about 0.987) and a slightly faster mechanical pole (about 0.840), with a lower gain.
+    result = physical
+    assert result.poles.real == pytest.approx(TRUE_POLES, rel=0.03)
+    assert result.fit_percent > 80.0
+
+
+def test_integrator_setting_puts_a_pole_at_one(fmu: Path) -> None:
+    settings = idm.IdentifySettings(integrator=True, duration=10.0)
+    result = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"}, settings=settings)
+    assert result.poles.real[0] == pytest.approx(1.0, abs=1e-12)
+    assert result.poles.real == pytest.approx(TRUE_POLES, rel=0.01)
+    assert result.dc_gain_kind == "velocity"
+    assert result.dc_gain == pytest.approx(VELOCITY_GAIN, rel=0.01)
+    assert result.fit_percent > 95.0
+
+
+def test_same_seed_same_experiment_other_seed_other(fmu: Path, frictionless: idm.Identification) -> None:
+    again = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"})
+    assert np.array_equal(again.y, frictionless.y)
+    other = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"},
+                         settings=idm.IdentifySettings(seed=2))
+    assert not np.array_equal(other.excitation, frictionless.excitation)
+
+
+def test_leaving_the_band_stops_the_experiment(fmu: Path) -> None:
+    settings = idm.IdentifySettings(band=0.005)
+    with pytest.raises(idm.ExperimentError, match=r"^the axis left the position band 0 \+- 0\.005 m at t = \d+\.\d\d s") as info:
+        idm.identify(fmu, MAPPING, parameters={"friction_model": "off"}, settings=settings)
+    assert "\n" not in str(info.value)
+    assert isinstance(info.value, RuntimeError)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(order=0), r"^order: expected an integer >= 1 but found 0$"),
+        (dict(order=2.0), r"^order: expected an integer >= 1 but found 2\.0$"),
+        (dict(dt=0.0), r"^dt: expected a positive sample time in s but found 0\.0$"),
+        (dict(settings=idm.IdentifySettings(duration=0.5)), r"^not enough data: 35 estimation and 15 validation samples"),
+    ],
+)
+def test_identify_errors(fmu: Path, kwargs: dict, message: str) -> None:
+    with pytest.raises(idm.IdentifyError, match=message):
+        idm.identify(fmu, MAPPING, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(duration=-1.0), r"^settings\.duration: expected a positive number but found -1\.0$"),
+        (dict(amplitude=math.nan), r"^settings\.amplitude: expected a finite number but found nan$"),
+        (dict(clock=0), r"^settings\.clock: expected a positive number but found 0$"),
+        (dict(noise_std=-1e-6), r"^settings\.noise_std: expected a number >= 0"),
+        (dict(kp="20"), r"^settings\.kp: expected a finite number but found '20'$"),
+        (dict(seed=1.5), r"^settings\.seed: expected an integer >= 0"),
+        (dict(validation_fraction=1.0), r"^settings\.validation_fraction: expected a fraction in \(0, 1\)"),
+        (dict(integrator=1), r"^settings\.integrator: expected true or false but found 1$"),
+    ],
+)
+def test_settings_are_validated(change: dict, message: str) -> None:
+    with pytest.raises(idm.IdentifyError, match=message):
+        idm.IdentifySettings(**change)
+
+
+# -- the fit on analytic data ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("integrator", [False, True])
+def test_fit_recovers_a_known_model_from_noise_free_data(integrator: bool) -> None:
+    rng = np.random.default_rng(3)
+    u = np.repeat(rng.choice([-1.0, 1.0], 100), 5)
+    u -= 0.02 * np.cumsum(u) / np.arange(1, u.size + 1)  # keep the integrator's output bounded-ish
+    _, y, _ = scipy.signal.dlsim((ctl.PAPER_MODEL.A, ctl.PAPER_MODEL.B, ctl.PAPER_MODEL.C, ctl.PAPER_MODEL.D, DT), u)
+    model = idm.fit(u, y[:, 0], order=2, dt=DT, integrator=integrator)
+    assert model.dt == DT
+    assert np.poly(model.A) == pytest.approx(np.poly(ctl.PAPER_MODEL.A), abs=1e-7)
+    assert numerator(model) == pytest.approx([0.0156 * 0.0144, 0.0156 * 0.0101], rel=1e-6)
+    # the realisation is the paper's form: companion A, B = [beta, 0]', y = C x, |B| = |C|
+    assert model.A[1].tolist() == [1.0, 0.0] and model.B[1, 0] == 0.0
+    assert np.linalg.norm(model.B) == pytest.approx(np.linalg.norm(model.C))
+
+
+# -- model files -------------------------------------------------------------------------------------
+
+
+def test_model_file_round_trip_is_exact(tmp_path: Path, physical: idm.Identification) -> None:
+    path = idm.write_model(tmp_path / "motor.toml", physical)
+    model = idm.read_model(path)
+    for name in ("A", "B", "C", "D"):
+        assert np.array_equal(getattr(model, name), getattr(physical.model, name)), name
+    assert model.dt == physical.model.dt
+    data = tomllib.loads(path.read_text())
+    info = data["identification"]
+    assert info["order"] == 2
+    assert info["fmu"] == physical.fmu
+    assert info["poles_real"] == physical.poles.real.tolist()
+    assert info["fit_percent"] == physical.fit_percent
+    assert info["dc_gain"] == physical.dc_gain and info["dc_gain_kind"] == physical.dc_gain_kind
+    assert info["settings"]["kp"] == physical.settings.kp
+    assert info["parameters"] == {"friction_model": "physical"}
+    assert "date" in info
+
+
+def test_model_table_has_the_keys_of_a_scenarios_controller_model(tmp_path: Path, physical: idm.Identification) -> None:
+    from cosim import scenario
+
+    path = idm.write_model(tmp_path / "m.toml", physical)
+    data = tomllib.loads(path.read_text())
+    assert set(data["model"]) == {"dt", "A", "B", "C"}
+    assert set(data["model"]) <= {f.name for f in fields(scenario.Model)}
+    if not hasattr(scenario, "load_model"):
+        pytest.skip("cosim.scenario has no load_model (model files in scenarios) in this tree")
+    model = scenario.load_model(path)  # what `[controller.model] file = ...` reads
+    assert np.array_equal(np.array(model.A), physical.model.A)
+    assert np.array_equal(np.array(model.B), physical.model.B)
+    assert np.array_equal(np.array(model.C), physical.model.C)
+    assert model.dt == physical.model.dt
+
+
+def test_read_model_reads_the_papers_model(tmp_path: Path) -> None:
+    path = tmp_path / "paper.toml"
+    path.write_text("[model]\ndt = 0.01\nA = [[1.8311, -0.8311], [1, 0]]\nB = [[0.0156], [0]]\nC = [[0.0144, 0.0101]]\n")
+    model = idm.read_model(path)
+    assert np.array_equal(model.A, ctl.PAPER_MODEL.A) and np.array_equal(model.B, ctl.PAPER_MODEL.B)
+    assert np.array_equal(model.C, ctl.PAPER_MODEL.C) and model.dt == 0.01
+
+
+GOOD = {"dt": "0.01", "A": "[[1.8311, -0.8311], [1, 0]]", "B": "[[0.0156], [0]]", "C": "[[0.0144, 0.0101]]"}
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(B="[[0.0156, 0]]"), r"^m\.toml: model\.B: expected \(2, 1\) but found \(1, 2\)$"),
+        (dict(B="[[0.0156], [0], [0]]"), r"^m\.toml: model\.B: expected \(2, 1\) but found \(3, 1\)$"),
+        (dict(C="[[0.0144], [0.0101]]"), r"^m\.toml: model\.C: expected \(1, 2\) but found \(2, 1\)$"),
+        (dict(A="[[1, 2, 3], [4, 5, 6]]"), r"^m\.toml: model\.A: expected a square matrix but found shape \(2, 3\)$"),
+        (dict(A="[[1, 2], [3]]"), r"^m\.toml: model\.A: expected a matrix \(a list of rows of numbers\) but found"),
+        (dict(A='[["a", 0], [1, 0]]'), r"^m\.toml: model\.A: expected a matrix"),
+        (dict(A="[1, 0]"), r"^m\.toml: model\.A: expected a matrix \(a list of rows\) but found \[1, 0\]$"),
+        (dict(C="[[nan, 0.0101]]"), r"^m\.toml: model\.C: expected finite values"),
+        (dict(dt="-0.01"), r"^m\.toml: model\.dt: expected a positive sample time in s but found -0\.01$"),
+        (dict(dt='"10 ms"'), r"^m\.toml: model\.dt: expected a positive sample time in s but found '10 ms'$"),
+        (dict(C=None), r"^m\.toml: model\.C: missing$"),
+        (dict(D="[[0]]"), r"^m\.toml: model\.D: unknown key, expected dt, A, B and C$"),
+    ],
+)
+def test_read_model_errors_name_the_key(tmp_path: Path, change: dict, message: str) -> None:
+    keys = {**GOOD, **change}
+    path = tmp_path / "m.toml"
+    path.write_text("[model]\n" + "".join(f"{k} = {v}\n" for k, v in keys.items() if v is not None))
+    with pytest.raises(idm.ModelFileError, match=message):
+        idm.read_model(path)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (None, r"^model file '.*nope\.toml' does not exist$"),
+        ("[model\n", r"^nope\.toml: not valid TOML: "),
+        ("[controller.model]\ndt = 0.01\n", r"^nope\.toml: expected a \[model\] table with dt, A, B and C$"),
+    ],
+)
+def test_read_model_file_errors(tmp_path: Path, text: str | None, message: str) -> None:
+    path = tmp_path / "nope.toml"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(idm.ModelFileError, match=message) as info:
+        idm.read_model(path)
+    assert "\n" not in str(info.value)
+    assert isinstance(info.value, ValueError)
