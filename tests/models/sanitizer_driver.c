@@ -1,6 +1,9 @@
 /* Memory-safety driver for the plant FMUs (test only). Compiled together with an FMU's sources/ and
  * -fsanitize=address,undefined, with -DFMI_MAJOR=2 or 3: runs many instantiate/step/state/free cycles
- * and every bad-value case, and checks that each refusal returns an error status with a message.
+ * and every bad-value case, and checks that each refusal returns an error status with a message. The
+ * plant's variables come from its generated table (model_variables.h): the one input, the outputs, the
+ * Integer/Enumeration parameter (cycled through its range), initial_position and internal_step, and
+ * every parameter's range for the bad values, so one driver serves every plant.
  * Usage: driver CYCLES. Exit status 0 when every expectation held. */
 #include <math.h>
 #include <stdio.h>
@@ -38,6 +41,13 @@ static unsigned int vr_of(const char *name) {
         if (strcmp(MODEL_VARIABLES[i].name, name) == 0) return MODEL_VARIABLES[i].vr;
     fprintf(stderr, "no variable %s\n", name);
     exit(2);
+}
+
+/* The first variable of this causality and type (-1: none). */
+static int index_of(Causality causality, VariableType type) {
+    for (size_t i = 0; i < MODEL_VARIABLE_COUNT; i++)
+        if (MODEL_VARIABLES[i].causality == causality && MODEL_VARIABLES[i].type == type) return (int)i;
+    return -1;
 }
 
 static void remember(const char *message) {
@@ -161,33 +171,41 @@ static size_t state_size(Handle c) {
 
 int main(int argc, char **argv) {
     const int cycles = argc > 1 ? atoi(argv[1]) : 1000;
-    const unsigned int u = vr_of("u"), mass = vr_of("mass"), period = vr_of("cogging_period");
-    const unsigned int friction = vr_of("friction_model"), x0 = vr_of("initial_position");
-    const unsigned int step_vr = vr_of("internal_step"), stuck = vr_of("stuck");
-    const unsigned int outputs[] = {vr_of("position"), vr_of("velocity"), vr_of("disturbance"), vr_of("cogging")};
+    const int input = index_of(CAUSALITY_INPUT, TYPE_REAL), model = index_of(CAUSALITY_PARAMETER, TYPE_INTEGER);
+    const int output = index_of(CAUSALITY_OUTPUT, TYPE_REAL);
+    if (input < 0 || model < 0 || output < 0) {
+        fprintf(stderr, "expected a Real input, an Integer/Enumeration parameter and a Real output\n");
+        return 2;
+    }
+    const unsigned int u = MODEL_VARIABLES[input].vr, friction = MODEL_VARIABLES[model].vr;
+    const int models = (int)MODEL_VARIABLES[model].max + 1;
+    const unsigned int x0 = vr_of("initial_position"), step_vr = vr_of("internal_step");
     double sum = 0.0;
+    char what[160];
 
     for (int i = 0; i < cycles; i++) {
         Handle c = make(MODEL_TOKEN);
         EXPECT(c != NULL, "instantiate");
         if (!c) continue;
-        EXPECT(set_int(c, friction, i % 3) == 0, "set friction_model");
+        EXPECT(set_int(c, friction, i % models) == 0, "set the model parameter");
         EXPECT(set_real(c, x0, 0.001 * i) == 0, "set initial_position");
         EXPECT(set_real(c, step_vr, i % 2 ? 1e-4 : 3e-4) == 0, "set internal_step");
         EXPECT(init(c) == 0, "initialise");
         double t = 0.0;
         for (int k = 0; k < 20; k++) {
             const double h = k % 5 == 4 ? 0.00037 : 0.001;
-            EXPECT(set_real(c, u, 1.5 * sin(0.3 * k + i)) == 0, "set u");
+            EXPECT(set_real(c, u, 1.5 * sin(0.3 * k + i)) == 0, "set the input");
             EXPECT(step(c, t, h) == 0, "step");
             t += h;
-            for (int j = 0; j < 4; j++) {
+            for (size_t j = 0; j < MODEL_VARIABLE_COUNT; j++) {
+                const ModelVariable *v = &MODEL_VARIABLES[j];
+                if (v->causality != CAUSALITY_OUTPUT) continue;
                 double value = 0.0;
-                EXPECT(get_real(c, outputs[j], &value) == 0, "get output");
+                int flag = 0;
+                if (v->type == TYPE_REAL) EXPECT(get_real(c, v->vr, &value) == 0, "get a Real output");
+                else EXPECT(get_bool(c, v->vr, &flag) == 0, "get a Boolean output");
                 sum += value;
             }
-            int is_stuck = 0;
-            EXPECT(get_bool(c, stuck, &is_stuck) == 0, "get stuck");
         }
         if (i % 7 == 0) EXPECT(state_roundtrip(c) == 0, "state round trip");
         if (i % 11 == 0) {
@@ -201,21 +219,40 @@ int main(int argc, char **argv) {
     /* every bad value is refused with an error status and a message, and nothing breaks */
     Handle c = make(MODEL_TOKEN);
     EXPECT(c != NULL, "instantiate for bad values");
-    REFUSED(set_real(c, mass, 0.0), "mass = 0");
-    REFUSED(set_real(c, mass, -1.0), "mass = -1");
-    REFUSED(set_real(c, period, 0.0), "cogging_period = 0");
-    REFUSED(set_real(c, period, -1.0), "cogging_period < 0");
-    REFUSED(set_real(c, step_vr, 0.0), "internal_step = 0");
-    REFUSED(set_real(c, u, NAN), "u = NaN");
-    REFUSED(set_real(c, u, INFINITY), "u = inf");
-    REFUSED(set_real(c, u, -INFINITY), "u = -inf");
-    REFUSED(set_int(c, friction, 7), "friction_model = 7");
-    REFUSED(set_int(c, mass, 1), "mass set as an integer");
+    int fixed = -1;
+    for (size_t j = 0; j < MODEL_VARIABLE_COUNT; j++) {
+        const ModelVariable *v = &MODEL_VARIABLES[j];
+        if (v->type != TYPE_REAL || (v->causality != CAUSALITY_PARAMETER && v->causality != CAUSALITY_INPUT)) continue;
+        if (fixed < 0 && v->variability == VARIABILITY_FIXED && v->min > 0.0) fixed = (int)j;
+        const double bad[] = {NAN, INFINITY, -INFINITY};
+        for (int b = 0; b < 3; b++) {
+            snprintf(what, sizeof what, "%s = %g", v->name, bad[b]);
+            REFUSED(set_real(c, v->vr, bad[b]), what);
+        }
+        if (isfinite(v->min)) {
+            snprintf(what, sizeof what, "%s below its minimum", v->name);
+            REFUSED(set_real(c, v->vr, v->min - fmax(1.0, fabs(v->min))), what);
+            if (v->min > 0.0) {
+                snprintf(what, sizeof what, "%s = 0", v->name);
+                REFUSED(set_real(c, v->vr, 0.0), what);
+            }
+        }
+        if (isfinite(v->max)) {
+            snprintf(what, sizeof what, "%s above its maximum", v->name);
+            REFUSED(set_real(c, v->vr, v->max + fmax(1.0, fabs(v->max))), what);
+        }
+    }
+    EXPECT(fixed >= 0, "a fixed parameter with a positive minimum");
+    if (fixed < 0) fixed = input;
+    REFUSED(set_int(c, friction, models), "model parameter above its range");
+    REFUSED(set_int(c, friction, -1), "model parameter below its range");
+    REFUSED(set_int(c, MODEL_VARIABLES[fixed].vr, 1), "a Real parameter set as an integer");
     REFUSED(set_real(c, 99999u, 1.0), "unknown value reference");
-    REFUSED(set_real(c, outputs[0], 1.0), "set an output");
+    REFUSED(set_real(c, MODEL_VARIABLES[output].vr, 1.0), "set an output");
     REFUSED(step(c, 0.0, 0.01), "step before initialisation");
     EXPECT(init(c) == 0, "initialise for bad values");
-    REFUSED(set_real(c, mass, 6.0), "fixed parameter after initialisation");
+    REFUSED(set_real(c, MODEL_VARIABLES[fixed].vr, 2.0 * MODEL_VARIABLES[fixed].start),
+            "fixed parameter after initialisation");
     REFUSED(step(c, 0.5, 0.01), "communication point is not the current time");
     REFUSED(step(c, 0.0, 0.0), "step size 0");
     REFUSED(step(c, 0.0, -0.01), "negative step size");

@@ -1,0 +1,50 @@
+"""The flexible axis's input, outputs, defaults and exact linear model for the tests (the driver is
+fmu_harness.Sim)."""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import numpy as np
+from fmu_harness import VERSIONS
+from fmu_harness import Sim as _Sim
+from scipy.linalg import expm
+
+__all__ = ["DEFAULTS", "INPUT", "OUTPUTS", "VERSIONS", "Sim", "motion_input", "state_matrices", "zoh"]
+
+INPUT = "motor_current"
+OUTPUTS = ("load_position", "load_velocity", "motor_position", "motor_velocity", "friction_current", "stuck")
+Sim = partial(_Sim, input_name=INPUT, outputs=OUTPUTS)
+"""A flexible-axis FMU instance: Sim(unzip_dir, description, version)."""
+
+DEFAULTS = dict(motor_mass=3.0, load_mass=2.0, stiffness=1.0e4, coupling_damping=2.0, motor_damping=30.0,
+                load_damping=1.0, force_constant=20.0, coulomb_current=0.2, static_current=0.2)
+"""The documented default parameters (README.md), which the model descriptions must carry."""
+
+
+def state_matrices(p: dict = DEFAULTS) -> tuple[np.ndarray, np.ndarray]:
+    """A, B of the friction-free axis, state (motor_position, motor_velocity, load_position,
+    load_velocity), input the motor current."""
+    m1, m2, k, c = p["motor_mass"], p["load_mass"], p["stiffness"], p["coupling_damping"]
+    b1, b2, kf = p["motor_damping"], p["load_damping"], p["force_constant"]
+    a = np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [-k / m1, -(b1 + c) / m1, k / m1, c / m1],
+        [0.0, 0.0, 0.0, 1.0],
+        [k / m2, c / m2, -k / m2, -(c + b2) / m2],
+    ])
+    return a, np.array([0.0, kf / m1, 0.0, 0.0])
+
+
+def zoh(h: float, p: dict = DEFAULTS) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation over h (scipy's expm of the augmented matrix)."""
+    a, b = state_matrices(p)
+    block = expm(np.block([[a, b[:, None]], [np.zeros((1, 5))]]) * h)
+    return block[:4, :4], block[:4, 4]
+
+
+def motion_input(n: int, h: float = 0.01, offset: int = 0) -> list[float]:
+    """Currents that move the axis back and forth, stop, stick and break away (physical friction)."""
+    return [1.5 * math.sin(2 * math.pi * 0.9 * (k + offset) * h) + 0.4 * math.sin(2 * math.pi * 4.1 * (k + offset) * h)
+            for k in range(n)]
