@@ -229,9 +229,15 @@ def fit(u: np.ndarray, y: np.ndarray, *, order: int, dt: float, integrator: bool
     ARX(n, n) least squares (on the differenced output when `integrator` fixes a pole at z = 1), then
     output-error refinement of the polynomials and the initial state on the simulation error.
     """
+    if isinstance(order, bool) or not isinstance(order, int) or order < 1:
+        raise IdentifyError(f"order: expected an integer >= 1 but found {order!r}")
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
+    if u.ndim != 1 or u.shape != y.shape:
+        raise IdentifyError(f"u, y: expected two 1-D records of one length but found shapes {u.shape} and {y.shape}")
     n = order
+    if u.size < 10 * (2 * n + 1):
+        raise IdentifyError(f"not enough data: {u.size} samples for order {n}, expected at least {10 * (2 * n + 1)}")
     # Deviations from the start: a constant offset is no state of a stable model. With the pole at 1
     # fixed, the stable rest B / A' is fitted to the differenced output: its simulation error stays
     # bounded where an integrated one would drift with every unmodelled force (friction).
@@ -278,7 +284,7 @@ def _simulate_from_past(model: ctl.LTIModel, u: np.ndarray, y: np.ndarray, start
     w = min(4 * model.n, start)
     k0 = start - w
     system = (A, B, C, D, model.dt)
-    forced = scipy.signal.dlsim(system, u[k0:start], x0=np.zeros(model.n))[1][:, 0] if w > 1 else np.zeros(w)
+    forced = scipy.signal.dlsim(system, u[k0:start], x0=np.zeros(model.n))[1][:, 0]
     obs = np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(w)])
     x, *_ = scipy.linalg.lstsq(obs, y[k0:start] - forced)
     for k in range(k0, start):
@@ -370,7 +376,7 @@ def _toml_key(key: str) -> str:
 
 
 def read_model(path: Path) -> ctl.LTIModel:
-    """The `[model]` table of a model file (or a scenario-like file) as a single-input single-output LTIModel."""
+    """The `[model]` table of a model file (dt, A, B, C) as a single-input single-output LTIModel."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")

@@ -177,6 +177,15 @@ def test_fit_recovers_a_known_model_from_noise_free_data(integrator: bool) -> No
     assert np.linalg.norm(model.B) == pytest.approx(np.linalg.norm(model.C))
 
 
+def test_fit_errors() -> None:
+    with pytest.raises(idm.IdentifyError, match=r"^u, y: expected two 1-D records of one length"):
+        idm.fit(np.zeros(100), np.zeros(99), order=2, dt=DT)
+    with pytest.raises(idm.IdentifyError, match=r"^not enough data: 40 samples for order 2, expected at least 50$"):
+        idm.fit(np.zeros(40), np.zeros(40), order=2, dt=DT)
+    with pytest.raises(idm.IdentifyError, match=r"^order: expected an integer >= 1 but found -1$"):
+        idm.fit(np.zeros(100), np.zeros(100), order=-1, dt=DT)
+
+
 # -- model files -------------------------------------------------------------------------------------
 
 
