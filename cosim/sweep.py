@@ -359,7 +359,7 @@ class _DaskExecutor:
             self._client = Client(scheduler)  # a cluster object
         else:
             self._client = scheduler
-        self._client.register_plugin(_session_plugin(), idempotent=True)
+        self._client.register_plugin(_session_plugin())  # again: replaces (and tears down) an earlier one
 
     def run(self, tasks: Iterable[_Task]) -> Iterator[_Outcome]:
         from distributed import as_completed
@@ -434,7 +434,9 @@ class _Table:
     def append(self, row: dict[str, Any]) -> None:
         self._writer.writerow({k: "" if v is None else v for k, v in row.items()})
         self._file.flush()
-        self.done[row["run_id"]] = _parse_row({k: "" if v is None else str(v) for k, v in row.items()})
+        # kept as it reads back from the file, so that a resumed sweep returns the same rows
+        cells = {c: "" if row.get(c) is None else str(row[c]) for c in self.columns}
+        self.done[row["run_id"]] = _parse_row(cells)
 
     def close(self) -> None:
         self._file.close()
