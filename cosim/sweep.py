@@ -520,11 +520,10 @@ def sweep(
     the runs this call has to do (those already in the table are skipped).
     """
     axes, runs = grid(scenario, vary, seeds=seeds, controllers=controllers, overrides=overrides)
-    base = scenario_mod.load(scenario, list(overrides))
     _build_plants(runs)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    _check_manifest(out, base, str(scenario))
+    _check_manifest(out, runs[0].scenario, str(scenario))
     moves = max(len(r.scenario.moves) for r in runs)
     columns = [*_ID_COLUMNS[:1], *(a.key for a in axes), *_ID_COLUMNS[1:], *figure_columns(moves)]
     table = _Table(out / RESULTS, columns)
@@ -558,8 +557,9 @@ def _build_plants(runs: list[Run]) -> None:
     """Build each built-in FMU once here, so that the workers do not all build it at the same time."""
     from cosim import master
 
-    for plant in {(r.scenario.plant.fmu, r.scenario.plant.fmi_version) for r in runs if r.scenario.builtin_plant}:
-        master.plant_path(next(r.scenario for r in runs if (r.scenario.plant.fmu, r.scenario.plant.fmi_version) == plant))
+    plants = {(r.scenario.plant.fmu, r.scenario.plant.fmi_version): r.scenario for r in runs if r.scenario.builtin_plant}
+    for scenario in plants.values():
+        master.plant_path(scenario)
 
 
 # --------------------------------------------------------------------------------------------------
