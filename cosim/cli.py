@@ -46,8 +46,14 @@ def _classify(exc: BaseException) -> int | None:
 
     if isinstance(exc, (UsageFailure, ScenarioError, FmuFileError, ControllerError, click.UsageError)):
         return 2
+    from cosim.identify import ExperimentError, IdentifyError, ModelFileError
     from cosim.recorders import LogReadError, RecorderError
     from cosim.viewer import ViewerError
+
+    if isinstance(exc, (IdentifyError, ModelFileError)):
+        return 2
+    if isinstance(exc, ExperimentError):
+        return 1
 
     if isinstance(exc, (RunFailed, PlantError, RecorderError, LogReadError, ViewerError)):
         return 1
@@ -240,6 +246,65 @@ def build(out: Path | None) -> None:
 
     for path in models.build_all(out):
         click.echo(str(path))
+
+
+@cli.command()
+@click.argument("fmu", type=click.Path(path_type=Path))
+@click.option("--input", "input_name", required=True, metavar="NAME", help="FMU variable of the current [A].")
+@click.option("--output", "output_name", required=True, metavar="NAME", help="FMU variable of the position [m].")
+@click.option("--order", type=click.IntRange(1, 12), default=2, show_default=True, help="Model order n.")
+@click.option("--sample-time", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
+              help="Sample time of the model [s].")
+@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="FMU parameter for the experiment (repeatable).")
+@click.option("--integrator", is_flag=True, help="Fix one pole at z = 1 (an integrating axis).")
+@click.option("-o", "--out", type=click.Path(path_type=Path), help="Model file to write (default: <FMU name>.model.toml).")
+@click.option("--json", "json_out", is_flag=True, help="Print poles, DC gain and fit as JSON.")
+def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_time: float, sets: tuple[str, ...],
+             integrator: bool, out: Path | None, json_out: bool) -> None:
+    """Identify a discrete model of FMU from an experiment on the FMU itself.
+
+    The axis is excited around a stabilising position feedback, so that it stays inside its band;
+    the model (current to position) is fitted on part of the data and checked on the rest.
+
+    \b
+    Examples:
+      cosim identify axis.fmu --input i_q --output x_load --order 4 -o axis.toml
+      cosim identify linear_motor.fmu --input u --output position --set friction_model=off
+    """
+    from dataclasses import replace
+
+    from cosim import identify as idm
+    from cosim.fmu import Mapping
+
+    parameters = _fmu_parameters(sets)
+    with _progress("identifying", _progress_enabled(json_out)):
+        result = idm.identify(fmu, Mapping(input_name, output_name, None, None), order=order, dt=sample_time,
+                              parameters=parameters, settings=replace(idm.IdentifySettings(), integrator=integrator))
+    path = idm.write_model(out or Path(f"{Path(fmu).stem}.model.toml"), result)
+    if json_out:
+        click.echo(json.dumps({"model": str(path), "poles": [[p.real, p.imag] for p in result.poles],
+                               "dc_gain": result.dc_gain, "dc_gain_kind": result.dc_gain_kind,
+                               "fit_percent": result.fit_percent, "nrmse": result.nrmse}))
+    else:
+        from cosim.report import print_identification
+
+        print_identification(result, path)
+
+
+def _fmu_parameters(sets: tuple[str, ...]) -> dict:
+    """`NAME=VALUE` items as FMU parameters (values in TOML syntax; a bare word is a string)."""
+    import tomllib
+
+    parameters = {}
+    for item in sets:
+        name, sep, raw = item.partition("=")
+        if not sep or not name.strip():
+            raise UsageFailure(f"bad --set {item!r}: expected NAME=VALUE, for example friction_model=off")
+        try:
+            parameters[name.strip()] = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            parameters[name.strip()] = raw.strip()
+    return parameters
 
 
 @cli.command()

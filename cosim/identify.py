@@ -23,7 +23,6 @@ C) and an informational `[identification]` table.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from datetime import datetime, timezone
 from pathlib import Path
@@ -35,7 +34,6 @@ import scipy.optimize
 import scipy.signal
 
 import controller as ctl
-from controller.model import as_matrix
 from cosim.fmu import Mapping, Plant
 
 __all__ = [
@@ -376,56 +374,14 @@ def _toml_key(key: str) -> str:
 
 
 def read_model(path: Path) -> ctl.LTIModel:
-    """The `[model]` table of a model file (dt, A, B, C) as a single-input single-output LTIModel."""
-    path = Path(path)
+    """The `[model]` table of a model file (dt, A, B, C) as an LTIModel: the scenario reader's
+    checks (key and line in every error), then the model's shape checks."""
+    from cosim.scenario import ScenarioError, load_model
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelFileError(f"model file {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelFileError(f"model file {str(path)!r} cannot be read: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(f"{path.name}: not valid TOML: {exc}") from None
-    table = data.get("model")
-    if not isinstance(table, dict):
-        raise ModelFileError(f"{path.name}: expected a [model] table with dt, A, B and C")
-    for key in ("dt", "A", "B", "C"):
-        if key not in table:
-            raise ModelFileError(f"{path.name}: model.{key}: missing")
-    unknown = sorted(set(table) - {"dt", "A", "B", "C"})
-    if unknown:
-        raise ModelFileError(f"{path.name}: model.{unknown[0]}: unknown key, expected dt, A, B and C")
-    dt = table["dt"]
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-        raise ModelFileError(f"{path.name}: model.dt: expected a positive sample time in s but found {dt!r}")
-
-    def matrix(key: str, shape: tuple[int | None, int | None]) -> np.ndarray:
-        value = table[key]
-        try:
-            if not isinstance(value, list) or any(isinstance(v, (bool, str, dict)) for v in _flat(value)):
-                raise ValueError
-            arr = np.array(value, dtype=float)
-        except (ValueError, TypeError):
-            raise ModelFileError(
-                f"{path.name}: model.{key}: expected a matrix (a list of rows of numbers) but found {value!r}"
-            ) from None
-        if arr.ndim != 2:
-            raise ModelFileError(f"{path.name}: model.{key}: expected a matrix (a list of rows) but found {value!r}")
-        try:
-            return as_matrix(f"model.{key}", arr, shape)
-        except ctl.ShapeError as exc:
-            raise ModelFileError(f"{path.name}: {exc}") from None
-
-    A = matrix("A", (None, None))
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise ModelFileError(f"{path.name}: model.A: expected a square matrix but found shape {A.shape}")
-    B = matrix("B", (n, 1))
-    C = matrix("C", (1, n))
-    return ctl.LTIModel(A=A, B=B, C=C, dt=float(dt))
-
-
-def _flat(value: Any) -> list[Any]:
-    return [w for v in value for w in (_flat(v) if isinstance(v, list) else [v])]
+        m = load_model(Path(path))
+        return ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
+    except ScenarioError as exc:
+        raise ModelFileError(str(exc)) from None
+    except ctl.ControllerError as exc:
+        raise ModelFileError(f"{path}: model.{exc}") from None

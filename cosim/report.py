@@ -6,6 +6,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
@@ -115,4 +116,21 @@ def print_fmu(path: Path, console: Console | None = None) -> None:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None and hasattr(v.declaredType, "unit") else None)
         table.add_row(v.name, v.causality or "", v.variability or "", v.type, unit or "",
                       "" if v.start is None else str(v.start), v.description or "")
+    console.print(table)
+
+
+def print_identification(result, path: Path, console: Console | None = None) -> None:
+    console = console or _console()
+    table = Table(title=f"model of {Path(result.fmu).name}, order {result.order}", show_header=False,
+                  title_justify="left")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    for i, p in enumerate(result.poles):
+        z = f"{p.real:.6f}" + (f" {'+' if p.imag >= 0 else '-'} {abs(p.imag):.6f}j" if abs(p.imag) > 1e-12 else "")
+        hz = abs(np.log(complex(p))) / (2 * np.pi * result.model.dt) if abs(p) > 0 else float("nan")
+        table.add_row(f"pole {i + 1}", f"{z}  (|z| = {abs(p):.6f}, {hz:.2f} Hz)")
+    unit = "m/s per A" if result.dc_gain_kind == "velocity" else "m per A"
+    table.add_row(f"DC gain ({result.dc_gain_kind})", f"{result.dc_gain:.6g} {unit}")
+    table.add_row("fit on validation data", f"{result.fit_percent:.2f} % (NRMSE {result.nrmse:.3g})")
+    table.add_row("model file", str(path))
     console.print(table)

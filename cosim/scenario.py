@@ -182,6 +182,8 @@ def load(
 def load_model(path: Path) -> Model:
     """The [model] table of a model file (dt, A, B, C), checked like a scenario."""
     path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"model file {str(path)!r} does not exist")
     try:
         text = path.read_text(encoding="utf-8")
         data = tomllib.loads(text)
@@ -198,7 +200,20 @@ def load_model(path: Path) -> Model:
         raise ScenarioError(f"{path}: model{lines.at(('model',))}: missing key {missing[0]!r}")
     if isinstance(table, dict) and "file" in table:
         raise ScenarioError(f"{path}: model.file{lines.at(('model', 'file'))}: a model file cannot point to another")
-    return _build(Model, table, ("model",), lines, str(path))
+    model = _build(Model, table, ("model",), lines, str(path))
+    _check_model(model, ("model",), lines, str(path))
+    return model
+
+
+def _check_model(m: Model, path: tuple[str, ...], lines: _KeyLines, origin: str) -> None:
+    """What the matrices' element types do not say: a positive dt, rows of equal length."""
+    if not m.dt > 0:
+        raise ScenarioError(f"{_where((*path, 'dt'), lines, origin)}: expected a positive sample time, found {m.dt}")
+    for key in ("A", "B", "C"):
+        rows = getattr(m, key)
+        if not rows or len({len(row) for row in rows}) != 1 or not rows[0]:
+            raise ScenarioError(f"{_where((*path, key), lines, origin)}: expected a matrix (rows of equal length), "
+                                f"found {rows}")
 
 
 def _with_model_file(c: Controller, raw: dict, base_dir: Path | None, lines: _KeyLines, origin: str) -> Controller:
@@ -446,8 +461,7 @@ def _check(s: Scenario, lines: _KeyLines, origin: str) -> None:
         previous = move.time
     for kind, c in (("", s.controller), *s.tuned.items()):
         prefix = f"controller.by_kind.{kind}" if kind else "controller"
-        if not c.model.dt > 0:
-            fail(f"{prefix}.model.dt", f"expected a positive sample time, found {c.model.dt}")
+        _check_model(c.model, (*prefix.split("."), "model"), lines, origin)
         samples = s.duration / c.model.dt
         if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
             fail("duration", f"expected a whole number (>= 1) of sample times {c.model.dt:g} s, found {s.duration:g} s")

@@ -80,8 +80,9 @@ def test_build_and_inspect(runner, tmp_path):
     result = invoke(runner, "build", "--out", str(tmp_path))
     assert result.exit_code == 0, result.stderr
     paths = result.stdout.split()
-    assert [p.rsplit("/", 1)[-1] for p in paths] == ["linear_motor.fmu", "linear_motor_fmi3.fmu"]
-    for path, version in zip(paths, ("2.0", "3.0")):
+    assert [p.rsplit("/", 1)[-1] for p in paths] == [
+        "linear_motor.fmu", "linear_motor_fmi3.fmu", "flexible_axis.fmu", "flexible_axis_fmi3.fmu"]
+    for path, version in zip(paths[:2], ("2.0", "3.0")):
         shown = invoke(runner, "inspect", path)
         assert shown.exit_code == 0
         assert f"FMI {version}, co-simulation" in shown.stdout
@@ -202,3 +203,37 @@ def test_run_with_a_model_file(runner, tmp_path):
     assert result.stderr == f"Error: {model}: model (line 1): missing key 'C'\n"
     result = invoke(runner, "run", "--model", str(tmp_path / "none.toml"), "--no-logs")
     assert result.stderr == f"Error: model file '{tmp_path / 'none.toml'}' does not exist\n"
+
+
+def test_identify_writes_a_model_the_run_accepts(runner, tmp_path):
+    import models
+
+    fmu = models.ensure_fmu("linear_motor", 2)
+    model = tmp_path / "lm.toml"
+    result = invoke(runner, "identify", str(fmu), "--input", "u", "--output", "position",
+                    "--set", "friction_model=off", "-o", str(model), "--json")
+    assert result.exit_code == 0, result.stderr
+    found = json.loads(result.stdout)
+    poles = sorted(complex(*p).real for p in found["poles"])
+    assert poles == pytest.approx([0.8311, 1.0], rel=0.01)  # issue 6: the paper's poles to 1 %
+    assert found["dc_gain_kind"] == "velocity" and found["dc_gain"] == pytest.approx(0.2263, rel=0.01)
+    assert found["fit_percent"] > 95
+    run = invoke(runner, "run", "paper", "--model", str(model), "--no-logs", "--json")
+    assert run.exit_code == 0, run.stderr
+    assert json.loads(run.stdout)["rms_error_m"] <= 1.5e-6
+    shown = invoke(runner, "identify", str(fmu), "--input", "u", "--output", "position", "--set",
+                   "friction_model=off", "-o", str(tmp_path / "again.toml"))
+    assert "DC gain (velocity)" in shown.stdout and "fit on validation data" in shown.stdout
+
+
+def test_identify_errors(runner, tmp_path):
+    import models
+
+    fmu = str(models.ensure_fmu("linear_motor", 2))
+    result = invoke(runner, "identify", fmu, "--input", "u", "--output", "position", "--set", "mass")
+    assert (result.exit_code, result.stderr) == (2, "Error: bad --set 'mass': expected NAME=VALUE, for example friction_model=off\n")
+    result = invoke(runner, "identify", fmu, "--input", "u", "--output", "positon", "-o", str(tmp_path / "m.toml"))
+    assert result.exit_code == 2
+    assert result.stderr.startswith("Error: linear_motor.fmu has no variable 'positon' for the position")
+    result = invoke(runner, "identify", fmu, "--output", "position")
+    assert result.exit_code == 2 and result.stderr.startswith("Error: Missing option '--input'")

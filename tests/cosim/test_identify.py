@@ -237,18 +237,18 @@ GOOD = {"dt": "0.01", "A": "[[1.8311, -0.8311], [1, 0]]", "B": "[[0.0156], [0]]"
 @pytest.mark.parametrize(
     "change, message",
     [
-        (dict(B="[[0.0156, 0]]"), r"^m\.toml: model\.B: expected \(2, 1\) but found \(1, 2\)$"),
-        (dict(B="[[0.0156], [0], [0]]"), r"^m\.toml: model\.B: expected \(2, 1\) but found \(3, 1\)$"),
-        (dict(C="[[0.0144], [0.0101]]"), r"^m\.toml: model\.C: expected \(1, 2\) but found \(2, 1\)$"),
-        (dict(A="[[1, 2, 3], [4, 5, 6]]"), r"^m\.toml: model\.A: expected a square matrix but found shape \(2, 3\)$"),
-        (dict(A="[[1, 2], [3]]"), r"^m\.toml: model\.A: expected a matrix \(a list of rows of numbers\) but found"),
-        (dict(A='[["a", 0], [1, 0]]'), r"^m\.toml: model\.A: expected a matrix"),
-        (dict(A="[1, 0]"), r"^m\.toml: model\.A: expected a matrix \(a list of rows\) but found \[1, 0\]$"),
-        (dict(C="[[nan, 0.0101]]"), r"^m\.toml: model\.C: expected finite values"),
-        (dict(dt="-0.01"), r"^m\.toml: model\.dt: expected a positive sample time in s but found -0\.01$"),
-        (dict(dt='"10 ms"'), r"^m\.toml: model\.dt: expected a positive sample time in s but found '10 ms'$"),
-        (dict(C=None), r"^m\.toml: model\.C: missing$"),
-        (dict(D="[[0]]"), r"^m\.toml: model\.D: unknown key, expected dt, A, B and C$"),
+        (dict(B="[[0.0156, 0]]"), r"/m\.toml: model\.B: expected \(2, 1\) but found \(1, 2\)$"),
+        (dict(B="[[0.0156], [0], [0]]"), r"/m\.toml: model\.B: expected \(2, 1\) but found \(3, 1\)$"),
+        (dict(C="[[0.0144], [0.0101]]"), r"/m\.toml: model\.C: expected \(1, 2\) but found \(2, 1\)$"),
+        (dict(A="[[1, 2, 3], [4, 5, 6]]"), r"/m\.toml: model\.A: expected a square matrix but found shape \(2, 3\)$"),
+        (dict(A="[[1, 2], [3]]"), r"/m\.toml: model\.A \(line \d\): expected a matrix \(rows of equal length\), found"),
+        (dict(A='[["a", 0], [1, 0]]'), r"/m\.toml: model\.A\.0\.0 \(line \d\): expected a number, found the string 'a'$"),
+        (dict(A="[1, 0]"), r"/m\.toml: model\.A\.0 \(line \d\): expected a list, found int 1$"),
+        (dict(C="[[nan, 0.0101]]"), r"/m\.toml: model\.C: expected finite values"),
+        (dict(dt="-0.01"), r"/m\.toml: model\.dt \(line \d\): expected a positive sample time, found -0\.01$"),
+        (dict(dt='"10 ms"'), r"/m\.toml: model\.dt \(line \d\): expected a number, found the string '10 ms'$"),
+        (dict(C=None), r"/m\.toml: model \(line 1\): missing key 'C'$"),
+        (dict(D="[[0]]"), r"/m\.toml: model\.D \(line \d\): unknown key 'D'"),
     ],
 )
 def test_read_model_errors_name_the_key(tmp_path: Path, change: dict, message: str) -> None:
@@ -263,8 +263,8 @@ def test_read_model_errors_name_the_key(tmp_path: Path, change: dict, message: s
     "text, message",
     [
         (None, r"^model file '.*nope\.toml' does not exist$"),
-        ("[model\n", r"^nope\.toml: not valid TOML: "),
-        ("[controller.model]\ndt = 0.01\n", r"^nope\.toml: expected a \[model\] table with dt, A, B and C$"),
+        ("[model\n", r"/nope\.toml: malformed TOML: .*\(at line 1, column \d+\)$"),
+        ("[controller.model]\ndt = 0.01\n", r"/nope\.toml: missing table \[model\] with dt, A, B, C$"),
     ],
 )
 def test_read_model_file_errors(tmp_path: Path, text: str | None, message: str) -> None:
