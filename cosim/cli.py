@@ -50,8 +50,12 @@ def _classify(exc: BaseException) -> int | None:
     from cosim.recorders import LogReadError, RecorderError
     from cosim.viewer import ViewerError
 
-    if isinstance(exc, (IdentifyError, ModelFileError)):
+    from cosim.sweep import SweepError, SweepFailed
+
+    if isinstance(exc, (IdentifyError, ModelFileError, SweepError)):
         return 2
+    if isinstance(exc, SweepFailed):
+        return 1
     if isinstance(exc, ExperimentError):
         return 1
 
@@ -231,6 +235,67 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
         from cosim.report import print_comparison
 
         print_comparison(result, PUBLISHED)
+
+
+@cli.command()
+@click.argument("scenario", default="paper", metavar="[SCENARIO]")
+@click.option("--vary", multiple=True, required=True, metavar="KEY=VALUES",
+              help="A grid axis: KEY=start:stop:step or KEY=v1,v2,... (repeatable).")
+@click.option("--seeds", type=click.IntRange(min=1), help="Noise seeds 1..K for every grid point.")
+@click.option("--controller", "controllers", multiple=True, type=click.Choice(KINDS),
+              help="Controller(s) to run (repeatable; default: the scenario's).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key in every run.")
+@click.option("--workers", type=click.IntRange(min=1), help="Local worker processes (default: one per core).")
+@click.option("--scheduler", metavar="ADDRESS", help="Run on a Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default: logs/sweep-<scenario>).")
+@click.option("--json", "json_out", is_flag=True, help="Print the result as one JSON object.")
+def sweep(scenario: str, vary: tuple[str, ...], seeds: int | None, controllers: tuple[str, ...], sets: tuple[str, ...],
+          workers: int | None, scheduler: str | None, out: Path | None, json_out: bool) -> None:
+    """Run a grid of co-simulations: energy against motion time, robustness studies.
+
+    Results go to OUT/results.csv as they arrive, with plots next to it; started again with the same
+    OUT, the runs already there are skipped. A run that fails is recorded with its error.
+
+    \b
+    Examples:
+      cosim sweep paper --vary moves.0.motion_time=0.15:1.0:0.05 --controller offset-free-eompc --controller eompc
+      cosim sweep motor --vary plant.parameters.mass=4.5,5,5.5 --seeds 10 --workers 2
+      cosim sweep paper --vary noise.std=0.5e-6,2e-6 --scheduler tcp://127.0.0.1:8786
+    """
+    from cosim.sweep import sweep as run_sweep
+
+    out = out or Path("logs") / f"sweep-{Path(scenario).stem}"
+    with _sweep_progress(_progress_enabled(json_out)) as progress:
+        result = run_sweep(scenario, list(vary), seeds=seeds, controllers=list(controllers) or None, overrides=list(sets),
+                           workers=workers, scheduler=scheduler, out=out, progress=progress)
+    if json_out:
+        click.echo(json.dumps({"out": str(result.out), "table": str(result.table), "executed": result.executed,
+                               "skipped": result.skipped, "failed": result.failed,
+                               "figures": [str(p) for p in result.figures], "rows": result.rows}, default=str))
+    else:
+        click.echo(f"{len(result.rows)} runs in {result.table}: {result.executed} done now, "
+                   f"{result.skipped} already there, {result.failed} failed")
+        for path in result.figures:
+            click.echo(f"figure: {path}")
+
+
+@contextmanager
+def _sweep_progress(enabled: bool) -> Iterator:
+    """A progress bar with runs done, failed and time left; yields callback(done, failed, total)."""
+    if not enabled:
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[failed]} failed"),
+                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("sweep", total=None, failed=0)
+
+        def update(done: int, failed: int, total: int) -> None:
+            bar.update(task, completed=done, total=total, failed=failed)
+
+        yield update
 
 
 @cli.command()

@@ -245,6 +245,7 @@ class Plant:
         """Start over with new parameters, reusing the loaded FMU: no new extraction or library load
         (loading the same library again and again is a known source of crashes in long sweeps)."""
         resolved = self._resolve_parameters(parameters or {})
+        self.time = start_time  # before any call: errors of this run name this run's time
         name = "fmi2Reset" if self.fmi_version == 2 else "fmi3Reset"
         self._call(name, self._fmu.reset)
         self._initialised = False

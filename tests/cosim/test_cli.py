@@ -237,3 +237,16 @@ def test_identify_errors(runner, tmp_path):
     assert result.stderr.startswith("Error: linear_motor.fmu has no variable 'positon' for the position")
     result = invoke(runner, "identify", fmu, "--output", "position")
     assert result.exit_code == 2 and result.stderr.startswith("Error: Missing option '--input'")
+
+
+def test_sweep_writes_the_table_and_resumes(runner, tmp_path):
+    args = ["sweep", "paper", "--vary", "moves.0.motion_time=0.3,0.6", "--workers", "1", "--out", str(tmp_path), "--json"]
+    first = json.loads(invoke(runner, *args).stdout)
+    assert (first["executed"], first["skipped"], first["failed"]) == (2, 0, 0)
+    assert [r["moves.0.motion_time"] for r in first["rows"]] == [0.3, 0.6]
+    assert [r["move0_time_optimal"] for r in first["rows"]] == [True, False]
+    assert first["figures"] == [str(tmp_path / "energy-vs-motion-time.png")]
+    again = json.loads(invoke(runner, *args).stdout)
+    assert (again["executed"], again["skipped"]) == (0, 2)
+    result = invoke(runner, "sweep", "paper", "--vary", "moves.0.motion_time=0.3:", "--out", str(tmp_path / "x"))
+    assert result.exit_code == 2 and result.stderr.startswith("Error: ") and result.stderr.count("\n") == 1

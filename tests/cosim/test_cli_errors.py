@@ -32,7 +32,7 @@ def test_version_and_help(runner):
     result = invoke(runner, "--version")
     assert result.exit_code == 0
     assert re.fullmatch(r"cosim, version \d+\.\d+\.\d+\n", result.stdout)
-    for command in ("run", "compare", "build", "inspect", "view", "scenario"):
+    for command in ("run", "compare", "build", "inspect", "view", "scenario", "identify", "sweep"):
         result = invoke(runner, command, "--help")
         assert result.exit_code == 0, command
         assert "Usage: cli" in result.stdout or "Usage: cosim" in result.stdout

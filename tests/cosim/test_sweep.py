@@ -252,8 +252,6 @@ def test_local_processes_and_dask_give_the_same_table(paper_local, paper_dask, w
     assert fmu_dirs(worker_tmp) == []  # the worker plugin closed the sessions at teardown
 
 
-@pytest.mark.xfail(strict=True, reason="cosim.fmu.Plant.reset names the end time of the worker's previous run "
-                   "(t = 2.5 s) in a parameter error, a fresh Plant t = 0 s: the text depends on the worker's history")
 def test_error_texts_do_not_depend_on_the_worker(paper_local, paper_dask):
     assert comparable(paper_dask[0].rows) == comparable(paper_local[0].rows)
 
