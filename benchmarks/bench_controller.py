@@ -1,8 +1,8 @@
 """Time a full control step (estimator, target, horizon search, QP) on the paper scenario.
 
 Replays Section V of the paper: the paper's identified model as the plant, the SPEC's paper-style
-input disturbance d = 0.30 dir + 0.1 A cogging (30 mm period, d(0.2 m, +) = 0.369 A; dir flips when
-the carriage moves the other way faster than 1 mm/s, as the plant FMU's paper friction model),
+input disturbance d = 0.30 dir + 0.1 A cogging (30 mm period, d(0.2 m, +) = 0.369 A; dir flips once
+the carriage has travelled 1 mm against it, as the plant FMU's paper friction model),
 0.5 um measurement noise, y_ref = 0.2 m requested at 0.4 s in 0.6 s, 2.5 s. For each controller
 it prints the wall time of ``Controller.step`` as median, p99 and max (microseconds), and, in the
 same run, two baselines: the same controller solved naively (the condensed QP handed to OSQP and
@@ -51,7 +51,7 @@ def replay(kind: str, seed: int = 0, **overrides) -> dict:
     refs = [reference_at(MOVES, k * DT, DT, np.zeros(1)) for k in range(n_steps)]
     noise = NOISE * rng.standard_normal(n_steps)
     x = np.zeros(2)
-    direction, y_prev = 1.0, 0.0
+    direction, extreme = 1.0, 0.0  # the furthest point reached along the held direction
     times = np.empty(n_steps)
     ys, us, ns, qps = np.empty(n_steps), np.empty(n_steps), np.empty(n_steps, int), np.empty(n_steps, int)
     ctrl.reset([0.0])
@@ -62,9 +62,9 @@ def replay(kind: str, seed: int = 0, **overrides) -> dict:
         t0 = time.perf_counter_ns()
         step = ctrl.step(meas, refs[k])
         times[k] = time.perf_counter_ns() - t0
-        if abs(y - y_prev) > 1e-3 * DT:  # 1 mm/s, as the plant FMU: direction held through rest and creep
-            direction = 1.0 if y > y_prev else -1.0
-        y_prev = y
+        extreme = max(extreme, y) if direction > 0 else min(extreme, y)
+        if direction * (extreme - y) >= 1e-3:  # 1 mm back, as the plant FMU's direction_hysteresis
+            direction, extreme = -direction, y
         u = float(step.u[0])
         x = A @ x + B[:, 0] * (u + disturbance(y, direction))
         ys[k], us[k], ns[k], qps[k] = y, u, step.n, step.qps
