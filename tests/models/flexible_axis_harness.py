@@ -45,6 +45,12 @@ def zoh(h: float, p: dict = DEFAULTS) -> tuple[np.ndarray, np.ndarray]:
 
 
 def motion_input(n: int, h: float = 0.01, offset: int = 0) -> list[float]:
-    """Currents that move the axis back and forth, stop, stick and break away (physical friction)."""
-    return [1.5 * math.sin(2 * math.pi * 0.9 * (k + offset) * h) + 0.4 * math.sin(2 * math.pi * 4.1 * (k + offset) * h)
-            for k in range(n)]
+    """Currents over steps of h that move the axis forward, let it stick (0.05 A, inside the static
+    band), move it back and let it stick again: 0.3 s each, with a ripple while driving."""
+    currents = []
+    for k in range(offset, offset + n):
+        t = k * h
+        phase = int(t / 0.3) % 4
+        drive = 1.2 + 0.3 * math.sin(2 * math.pi * 7.0 * t)
+        currents.append((drive, 0.05, -drive, -0.05)[phase])
+    return currents
