@@ -8,12 +8,14 @@ import math
 import os
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import fmpy
 import numpy as np
 import pytest
 from flexible_axis_harness import DEFAULTS, OUTPUTS, VERSIONS, motion_input
+from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 ERROR = 3
@@ -30,6 +32,20 @@ VALUE_REFERENCES = {
 @pytest.mark.parametrize("version", VERSIONS)
 def test_validate_fmu_reports_no_problems(axis_fmus, version):
     assert validate_fmu(str(axis_fmus[version])) == []
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_archive_holds_the_plant_and_the_shared_glue(axis_fmus, version):
+    assert axis_fmus[version].name == ("flexible_axis.fmu" if version == 2 else "flexible_axis_fmi3.fmu")
+    names = set(zipfile.ZipFile(axis_fmus[version]).namelist())
+    platform = "linux64" if version == 2 else "x86_64-linux"
+    assert {"modelDescription.xml", f"binaries/{platform}/flexible_axis.so", "sources/physics.c", "sources/plant.c",
+            "sources/instance.c", "sources/model_variables.h", f"sources/fmi{version}Functions.c"} <= names
+    assert not any(n.endswith(".csv") or "cogging" in n for n in names)  # nothing of the linear motor
+    configuration = read_model_description(str(axis_fmus[version])).buildConfigurations[0]
+    assert configuration.modelIdentifier == "flexible_axis"
+    assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c",
+                                                           f"fmi{version}Functions.c"]
 
 
 @pytest.mark.parametrize("version", VERSIONS)
