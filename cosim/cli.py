@@ -322,10 +322,13 @@ def build(out: Path | None) -> None:
               help="Sample time of the model [s].")
 @click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="FMU parameter for the experiment (repeatable).")
 @click.option("--integrator", is_flag=True, help="Fix one pole at z = 1 (an integrating axis).")
+@click.option("--amplitude", type=click.FloatRange(min=0, min_open=True), help="Excitation amplitude [A] (default 1.5).")
+@click.option("--clock", type=click.FloatRange(min=0, min_open=True),
+              help="Shortest hold of the PRBS excitation [s] (default 0.1; shorter to excite a resonance).")
 @click.option("-o", "--out", type=click.Path(path_type=Path), help="Model file to write (default: <FMU name>.model.toml).")
 @click.option("--json", "json_out", is_flag=True, help="Print poles, DC gain and fit as JSON.")
 def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_time: float, sets: tuple[str, ...],
-             integrator: bool, out: Path | None, json_out: bool) -> None:
+             integrator: bool, amplitude: float | None, clock: float | None, out: Path | None, json_out: bool) -> None:
     """Identify a discrete model of FMU from an experiment on the FMU itself.
 
     The axis is excited around a stabilising position feedback, so that it stays inside its band;
@@ -336,15 +339,13 @@ def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_ti
       cosim identify axis.fmu --input i_q --output x_load --order 4 -o axis.toml
       cosim identify linear_motor.fmu --input u --output position --set friction_model=off
     """
-    from dataclasses import replace
-
     from cosim import identify as idm
     from cosim.fmu import Mapping
 
     parameters = _fmu_parameters(sets)
     with _progress("identifying", _progress_enabled(json_out)):
         result = idm.identify(fmu, Mapping(input_name, output_name, None, None), order=order, dt=sample_time,
-                              parameters=parameters, settings=replace(idm.IdentifySettings(), integrator=integrator))
+                              parameters=parameters, settings=_identify_settings(integrator, amplitude, clock))
     path = idm.write_model(out or Path(f"{Path(fmu).stem}.model.toml"), result)
     if json_out:
         click.echo(json.dumps({"model": str(path), "poles": [[p.real, p.imag] for p in result.poles],
@@ -354,6 +355,13 @@ def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_ti
         from cosim.report import print_identification
 
         print_identification(result, path)
+
+
+def _identify_settings(integrator: bool, amplitude: float | None, clock: float | None):
+    from cosim.identify import IdentifySettings
+
+    given = {k: v for k, v in (("amplitude", amplitude), ("clock", clock)) if v is not None}
+    return IdentifySettings(integrator=integrator, **given)
 
 
 def _fmu_parameters(sets: tuple[str, ...]) -> dict:

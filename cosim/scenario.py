@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 BUILTIN_FMU_PREFIX = "builtin:"
-BUILTIN_SCENARIOS = ("motor", "paper")
+BUILTIN_SCENARIOS = ("motor", "paper", "flexible")
 DEFAULT_SCENARIO = "motor"
 
 

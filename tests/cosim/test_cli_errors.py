@@ -49,9 +49,9 @@ def test_scenario_show_prints_the_builtin_file(runner):
 
 def test_unknown_scenario(runner):
     assert_one_line_error(invoke(runner, "run", "nosuch"),
-                          "unknown scenario 'nosuch': expected a file or one of motor, paper")
+                          "unknown scenario 'nosuch': expected a file or one of motor, paper, flexible")
     assert_one_line_error(invoke(runner, "scenario", "show", "nosuch"),
-                          "unknown scenario 'nosuch': expected a file or one of motor, paper")
+                          "unknown scenario 'nosuch': expected a file or one of motor, paper, flexible")
 
 
 def test_unknown_controller(runner):

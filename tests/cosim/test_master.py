@@ -13,6 +13,7 @@ from cosim import master, scenario
 from cosim.recorders import read_mcap, read_mcap_summary, read_rrd
 
 KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
+PAPER_MOVE = ("motor", "paper")  # the built-in scenarios of the paper's move on the linear motor
 PUBLISHED_ENERGY = {"offset-free-eompc": 122.52, "eompc": 139.04, "offset-free-mpc": 200.81}
 
 
@@ -21,14 +22,14 @@ def runs(tmp_path_factory):
     """Every built-in scenario with every controller, logs on."""
     out = tmp_path_factory.mktemp("runs")
     results = {}
-    for name in scenario.BUILTIN_SCENARIOS:
+    for name in PAPER_MOVE:
         s = scenario.load(name)
         for kind in KINDS:
             results[name, kind] = master.run(s, kind=kind, out=out / f"{name}-{kind}")
     return results
 
 
-@pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)
+@pytest.mark.parametrize("name", PAPER_MOVE)
 def test_offset_free_eompc_arrives_on_time_at_the_noise_level(runs, name):
     s = runs[name, "offset-free-eompc"].summary
     move = s.moves[0]
@@ -50,7 +51,7 @@ def test_offset_free_eompc_on_the_stick_slip_motor_for_any_noise_seed():
         assert abs(s.moves[0].error_at_arrival_m) < 0.5e-3, seed
 
 
-@pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)
+@pytest.mark.parametrize("name", PAPER_MOVE)
 def test_eompc_keeps_an_offset_of_the_order_of_a_millimetre(runs, name):
     s = runs[name, "eompc"].summary
     assert 0.1e-3 < s.rms_error_m < 5e-3
@@ -58,7 +59,7 @@ def test_eompc_keeps_an_offset_of_the_order_of_a_millimetre(runs, name):
     assert s.moves[0].settling_time_s is None  # never inside 2 um
 
 
-@pytest.mark.parametrize("name", scenario.BUILTIN_SCENARIOS)
+@pytest.mark.parametrize("name", PAPER_MOVE)
 def test_offset_free_mpc_saturates_and_spends_the_most(runs, name):
     mpc = runs[name, "offset-free-mpc"].summary
     eompc = runs[name, "offset-free-eompc"].summary

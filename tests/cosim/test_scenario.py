@@ -8,7 +8,7 @@ from cosim import scenario as sc
 
 
 def test_builtins_load_with_the_papers_figures():
-    for name in sc.BUILTIN_SCENARIOS:
+    for name in ("motor", "paper"):
         s = sc.load(name)
         assert s.name == name
         assert s.duration == 2.5
@@ -93,7 +93,7 @@ def test_bad_overrides(override, message):
 
 
 def test_unknown_scenario_and_missing_file(tmp_path):
-    with pytest.raises(sc.ScenarioError, match=r"^unknown scenario 'nope': expected a file or one of motor, paper$"):
+    with pytest.raises(sc.ScenarioError, match=r"^unknown scenario 'nope': expected a file or one of motor, paper, flexible$"):
         sc.load("nope")
     missing = tmp_path / "missing.toml"
     with pytest.raises(sc.ScenarioError, match=f"^scenario file '{re.escape(str(missing))}' does not exist$"):
@@ -136,3 +136,13 @@ def test_duration_is_a_whole_number_of_samples(duration, found):
     assert str(info.value) == (
         f"scenario 'paper': duration (from --set): expected a whole number (>= 1) of sample times 0.01 s, found {found} s"
     )
+
+
+def test_every_builtin_loads_and_its_model_file_resolves_inside_the_package():
+    for name in sc.BUILTIN_SCENARIOS:
+        s = sc.load(name)
+        assert s.name == name and s.description
+    flexible = sc.load("flexible")
+    assert flexible.controller.model.file.endswith("cosim/scenarios/flexible_axis.model.toml")
+    assert len(flexible.controller.model.A) == 4
+    assert flexible.plant.variables.input == "motor_current"
