@@ -15,8 +15,10 @@ How it is solved (``backend``):
   monotone in N, at N = max(K*, N_min) it is the answer. Only when a bound binds is the exact
   condensed QP solved (DAQP), with a search over N (hint from the previous sample, then bisection).
 - ``daqp``: the same search, every probe an exact DAQP solve.
-- ``osqp``: every probe an OSQP solve of one fixed-structure condensed QP holding the terminal rows
-  of every N (a new N only switches bounds; see :class:`controller.qp.OSQPProblem`);
+- ``osqp``: every probe an OSQP solve of the condensed QP of that N, one OSQP problem per horizon,
+  each set up and factorised once at construction with its row types fixed (terminal rows always
+  equalities), so a sample changes only vectors and nothing is refactorised (see
+  :class:`controller.qp.OSQPProblem`);
   OSQP's active set is then solved exactly and kept only with a KKT certificate, else (and when
   OSQP reports infeasibility) the probe is decided by DAQP, so that the chosen N never depends on
   ADMM tolerances.
@@ -282,63 +284,48 @@ class EnergyOptimalPlanner:
         return h.planV @ v + h.planU @ res.x
 
     def _setup_osqp(self, warm_start: bool, rebuild: bool) -> None:
-        """One condensed QP over all N_max inputs with the rows of every horizon:
-        con rows (E u_k, outputs k = 1..Nmax), when E != I identity rows u_k (for u_k = u_ref), and
-        terminal rows x_k, k = 1..Nmax; a horizon N only switches bounds (u_k = u_ref for k >= N,
-        x_N = x_ref)."""
-        h = self.horizons[self.n_max]
-        nv, n, m, n_max = self.layout.nv, self.n, self.m, self.n_max
-        nU = n_max * m
-        term_U = h.maps.x_all[1:, :, nv:].reshape(n_max * n, nU)
-        self._term_V = np.ascontiguousarray(h.maps.x_all[1:, :, :nv].reshape(n_max * n, nv))
-        blocks = [h.conU]
-        self._merge_ueq = self.bounds.e_is_identity
-        if not self._merge_ueq:
-            blocks.append(np.eye(nU))
-        blocks.append(term_U)
-        A = np.vstack(blocks)
-        n_con = h.conU.shape[0]
-        self._osqp_rows = {
-            "con": np.arange(n_con),
-            "ueq": np.arange(n_con, n_con + (0 if self._merge_ueq else nU)),
-            "term": n_con + (0 if self._merge_ueq else nU),
-        }
-        l = np.full(A.shape[0], -np.inf)
-        u = np.full(A.shape[0], np.inf)
-        l[:n_con], u[:n_con] = h.maps.lo, h.maps.hi
-        self._osqp = OSQPProblem(2.0 * np.kron(np.eye(n_max), self.R), A, l, u, warm_start=warm_start, rebuild=rebuild)
+        """One OSQP problem per horizon N, set up and factorised here, each on the condensed QP of
+        that N (the rows of its DAQP problem): its n terminal equalities Gamma_N U = b_N first
+        (always l == u), then the free bound rows (inputs k < N, outputs k = 1..N-1; finite
+        l < u with fixed gaps). A sample changes only q, l, u of the object of the N probed, never
+        a row's type, so nothing is refactorised after this (see :class:`controller.qp.OSQPProblem`);
+        each object is warm-started from its own last solution."""
+        self._osqp = {}
+        for h in self.horizons:
+            if h is None:
+                continue
+            rows = h.in_rows
+            A = np.vstack([h.Gamma, h.conU[rows]])
+            l = np.concatenate([np.zeros(self.n), h.maps.lo[rows]])
+            u = np.concatenate([np.zeros(self.n), h.maps.hi[rows]])
+            qp = OSQPProblem(2.0 * np.kron(np.eye(h.N), self.R), A, l, u, warm_start=warm_start, rebuild=rebuild)
+            if not rebuild:
+                qp.setup()
+            self._osqp[h.N] = qp
 
     def _probe_osqp(self, h: _Horizon, v: np.ndarray) -> np.ndarray | None:
         """OSQP solve at N, refined exactly on its active set; None = let DAQP decide."""
-        qp, hm = self._osqp, self.horizons[self.n_max]
-        n, m, N = self.n, self.m, h.N
-        n_con = hm.conU.shape[0]
-        l, u = qp.l, qp.u
-        l[:] = qp.l0
-        u[:] = qp.u0
-        shift = hm.conV @ v
-        l[:n_con] -= shift
-        u[:n_con] -= shift
-        u_ref = h.maps.u_ref @ v
-        tail = np.tile(u_ref, self.n_max - N)
-        start = 0 if self._merge_ueq else self._osqp_rows["ueq"][0]
-        l[start + N * m:start + self.n_max * m] = tail
-        u[start + N * m:start + self.n_max * m] = tail
-        t0 = self._osqp_rows["term"] + (N - 1) * n
-        x_term = h.maps.x_ref @ v - self._term_V[(N - 1) * n:N * n] @ v
-        l[t0:t0 + n] = x_term
-        u[t0:t0 + n] = x_term
+        qp = self._osqp[h.N]
+        n = self.n
+        rows = h.in_rows
+        b = h.G @ v
+        conV_v = h.conV[rows] @ v
+        lo, hi = h.maps.lo[rows] - conV_v, h.maps.hi[rows] - conV_v
+        qp.l[:n] = b
+        qp.u[:n] = b
+        qp.l[n:] = lo
+        qp.u[n:] = hi
         z, y, status, iters = qp.solve()
         self.qps += 1
         self.iters += iters
         if status not in (1, 2):  # solved / solved inaccurate; infeasible etc. -> exact check
             return None
-        rows = h.in_rows
-        act_hi, act_lo = qp.active_sets(z, y, rows)
-        conV_v = h.conV[rows] @ v
-        U = kkt_refine(h.Hinv, h.f0, h.Gamma, h.G @ v, h.conU[rows], h.maps.lo[rows] - conV_v,
-                       h.maps.hi[rows] - conV_v, act_hi, act_lo)
-        return U
+        act_hi, act_lo = qp.active_sets(z, y, np.arange(n, n + rows.size))
+        return kkt_refine(h.Hinv, h.f0, h.Gamma, b, h.conU[rows], lo, hi, act_hi, act_lo)
+
+    def osqp_problems(self) -> dict:
+        """The OSQP problems by horizon N (backend ``osqp``), for diagnostics and tests."""
+        return dict(self._osqp or {})
 
     def _fallback(self, v: np.ndarray, status: str) -> tuple[np.ndarray, str]:
         h = self.horizons[self.n_max]

@@ -76,6 +76,12 @@ class OffsetFreeMPCPlanner:
         self._osqp = None
         if backend == "osqp":
             self._osqp = OSQPProblem(H, conU, maps.lo, maps.hi, warm_start=warm_start, rebuild=rebuild)
+            if not rebuild:
+                self._osqp.setup()  # factorised once here; the row types never change (no terminal rows)
+
+    def osqp_problems(self) -> dict:
+        """The OSQP problem by horizon (only N_max; backend ``osqp``), for diagnostics and tests."""
+        return {self.n_max: self._osqp} if self._osqp is not None else {}
 
     def reset(self) -> None:
         """Nothing carries over between samples of this planner but solver warm starts."""

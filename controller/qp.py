@@ -4,8 +4,9 @@
     minimize 1/2 U' H U + f' U  s.t.  bl <= [U; A U] <= bu  (rows with ``sense`` 5 are equalities),
 set up once (its factorisation is kept) and then only ``f`` and the bounds change per solve.
 
-``OSQPProblem``: OSQP on the condensed QP, set up once with the structure of every horizon N at the
-same time; a sample changes only ``q``, ``l`` and ``u``. (The sparse state-and-input formulation
+``OSQPProblem``: OSQP on a condensed QP, set up and factorised once (EOMPC: one problem per horizon
+N, each with its row types fixed); a sample changes only ``q``, ``l`` and ``u``, no row changes type
+and adaptive rho is off, so nothing is refactorised after set-up. (The sparse state-and-input formulation
 was tried first: OSQP needed thousands of iterations on it for this long-horizon integrating plant,
 the condensed one converges in about a hundred.)
 OSQP's answer is made exact by :func:`kkt_refine`: the active set OSQP identifies is solved exactly
@@ -33,6 +34,11 @@ DAQP_ITER_LIMIT = 2000
 """DAQP iteration cap (its default is 10000); reaching it counts as "no solution" (fallback)."""
 
 EXIT_OPTIMAL = (1, 2)  # DAQP: 1 optimal, 2 soft optimal
+
+OSQP_INFTY = 1e30
+OSQP_RHO = 0.03
+"""OSQP's (fixed: adaptive rho off) step size of the inequality rows; equality rows get 1e3 times it."""
+OSQP_MAX_ITER = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,18 +134,20 @@ def kkt_refine(
 class OSQPProblem:
     """OSQP on a condensed QP of fixed structure: minimise 1/2 U'PU + q'U s.t. l <= A U <= u.
 
-    The planners set it up once with every row any horizon needs (see :mod:`controller.eompc`:
-    the terminal rows of every N are present, their bounds switched between equality and +-inf);
-    a sample changes only ``q``, ``l`` and ``u``: P, A and their sparsity never change, so OSQP's
-    symbolic factorisation is done once. Note: OSQP keeps a per-row step size (``rho_is_vec``) and
-    refactorises its KKT matrix numerically when a row switches between equality and inequality,
-    i.e. when N changes; with one scalar rho (no refactorisation at all) it needed 500 to 4000+
-    iterations instead of about 60 on the paper scenario, so the per-row rho is kept.
+    Set up (and its KKT matrix factorised) once; a solve changes only ``q``, ``l`` and ``u``, and
+    never the type OSQP gives a row. With its per-row step size (``rho_is_vec``) OSQP classifies the
+    rows from the scaled bounds, loose (both infinite), equality (u - l < 1e-4) or inequality, and
+    refactorises the KKT matrix whenever an update of l or u changes a class; so the callers keep,
+    per object, the same rows with l == u, the same infinite bounds and the same gaps u - l (the
+    EOMPC planner: one object per horizon N, its terminal rows always equalities).
+    :attr:`type_changes` counts the updates that would break that (tests require 0). Adaptive rho
+    is off (``adaptive_rho=False``): each of its rho updates is a numerical refactorisation too;
+    so :attr:`factorisations` stays at the count of set-ups.
     ``rebuild=True`` sets the solver up again at every solve (the naive baseline).
     """
 
     def __init__(self, P: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray, *, warm_start: bool,
-                 rebuild: bool) -> None:
+                 rebuild: bool, rho: float = OSQP_RHO) -> None:
         self._P_dense = np.ascontiguousarray(P)
         self.P = sp.triu(sp.csc_matrix(P), format="csc")
         self.A = sp.csc_matrix(A)
@@ -148,28 +156,53 @@ class OSQPProblem:
         self.l0, self.u0 = np.array(l, dtype=float), np.array(u, dtype=float)
         self.l, self.u = self.l0.copy(), self.u0.copy()
         self.settings = dict(
-            verbose=False, polishing=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=1000, rho=0.1,
-            rho_is_vec=True, adaptive_rho=True, warm_starting=warm_start, check_termination=10,
+            verbose=False, polishing=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=OSQP_MAX_ITER, rho=rho,
+            rho_is_vec=True, adaptive_rho=False, warm_starting=warm_start, check_termination=10,
         )
         self.rebuild = rebuild
         self._solver: osqp.OSQP | None = None
+        self._pattern: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.rho_updates = 0
+        self.setups = 0
+        self.type_changes = 0
+        self.solves = 0
+
+    @property
+    def factorisations(self) -> int:
+        """Numerical KKT factorisations so far: one per set-up, one per rho update (none with
+        adaptive rho off); an update changing a row type would be one more (see :attr:`type_changes`)."""
+        return self.setups + self.rho_updates + self.type_changes
+
+    def setup(self) -> None:
+        """Set up and factorise now (otherwise done by the first solve)."""
+        l = np.maximum(self.l, -OSQP_INFTY)
+        u = np.minimum(self.u, OSQP_INFTY)
+        solver = osqp.OSQP()
+        solver.setup(self.P, self.q, self.A, l, u, **self.settings)
+        self._solver = solver
+        self.setups += 1
+        if self._pattern is None:
+            self._pattern = _row_pattern(l, u)
 
     def solve(self) -> tuple[np.ndarray, np.ndarray, int, int]:
         """Solve with the current q, l, u; returns (U, duals y, status_val, iterations)."""
-        l = np.maximum(self.l, -OSQP_INFTY)
-        u = np.minimum(self.u, OSQP_INFTY)
         if self._solver is None or self.rebuild:
             if self.rebuild and self._solver is not None:  # naive baseline: the matrices again too
                 self.P = sp.triu(sp.csc_matrix(self._P_dense), format="csc")
                 self.A = sp.csc_matrix(self.A_dense)
-            solver = osqp.OSQP()
-            solver.setup(self.P, self.q, self.A, l, u, **self.settings)
-            self._solver = solver
+            self.setup()
         else:
+            l = np.maximum(self.l, -OSQP_INFTY)
+            u = np.minimum(self.u, OSQP_INFTY)
+            if not _same_pattern(self._pattern, l, u):
+                self.type_changes += 1
             self._solver.update(q=self.q, l=l, u=u)
         res = self._solver.solve(raise_error=False)
+        self.solves += 1
         self.rho_updates += int(res.info.rho_updates)
+        if res.info.status_val not in (1, 2) and self.settings["warm_starting"]:
+            # an infeasible / unfinished iterate is a poor start for the next solve of this N
+            self._solver.warm_start(x=np.zeros(self.q.size), y=np.zeros(self.l.size))
         return res.x, res.y, int(res.info.status_val), int(res.info.iter)
 
     def active_sets(self, U: np.ndarray, y: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -179,4 +212,19 @@ class OSQPProblem:
         return (self.u[rows] - AU) < yr, (AU - self.l[rows]) < -yr
 
 
-OSQP_INFTY = 1e30
+def _row_pattern(l: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What OSQP's row classes depend on: rows with l == u, infinite bounds, and the finite gaps u - l."""
+    eq = l == u
+    inf_l, inf_u = l <= -OSQP_INFTY, u >= OSQP_INFTY
+    gap = np.where(inf_l | inf_u, 0.0, u - l)
+    return eq, np.stack([inf_l, inf_u]), gap
+
+
+def _same_pattern(pattern, l: np.ndarray, u: np.ndarray) -> bool:
+    eq0, inf0, gap0 = pattern
+    eq, inf, gap = _row_pattern(l, u)
+    return (np.array_equal(eq, eq0) and np.array_equal(inf, inf0)
+            and bool(np.all(np.abs(gap - gap0) <= 1e-9 * (1.0 + np.abs(gap0)))))
+
+
+

@@ -19,7 +19,7 @@ BACKENDS = ("fast", "daqp", "osqp")
 """QP backends: ``"fast"`` (default) = closed-form least-norm candidate per horizon, checked against
 every bound with one matrix-vector product, and the exact dense active-set solver DAQP only when a
 bound binds; ``"daqp"`` = DAQP on the condensed QP for every horizon probed; ``"osqp"`` = OSQP on the
-sparse QP with one fixed structure for every horizon (only bounds and vectors change), warm-started,
+condensed QP, one problem per horizon factorised once (a sample changes only vectors), warm-started,
 its feasibility answers verified exactly (see :mod:`controller.qp`)."""
 
 GAIN_FORMS = ("predictor", "filter")
@@ -182,7 +182,7 @@ class ControllerSettings:
 
     rebuild_qp: bool = False
     """Benchmark baseline only: rebuild and set up the QP from the model every sample instead of
-    updating prepared data (``"daqp"``: dense condensed QP; ``"osqp"``: sparse QP)."""
+    updating prepared data (``"daqp"``: dense condensed QP; ``"osqp"``: OSQP on the condensed QP)."""
 
     def __post_init__(self) -> None:
         for name in ("n_max", "n_min"):
