@@ -5,11 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure  # no pyplot: no global backend switched, no display needed
 
 STYLE = {  # the paper's line styles
     "offset-free-eompc": dict(color="tab:blue", linestyle="-", label="offset-free EOMPC"),
@@ -32,7 +29,8 @@ def write_figures(runs, scenario, out: Path) -> list[Path]:
 
 
 def _fig4(runs, path: Path, bounds: list[tuple[float, float]]) -> Path:
-    fig, ax = plt.subplots(4, 1, figsize=(8, 9.5), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(8, 9.5), constrained_layout=True)
+    ax = fig.subplots(4, 1, sharex=True)
     a0 = runs[0].arrays
     ax[0].step(a0["t"], a0["k_star"] * runs[0].summary.dt, where="post", color="k")
     ax[0].set_ylabel("motion time\nremaining [s]")
@@ -58,12 +56,12 @@ def _fig4(runs, path: Path, bounds: list[tuple[float, float]]) -> Path:
     for a in ax:
         a.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
 def _fig_disturbance(runs, path: Path, t_from: float | None) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
+    fig = Figure(figsize=(8, 3.8), constrained_layout=True)
+    ax = fig.subplots()
     def shown(a):
         return np.ones_like(a["t"], bool) if t_from is None else a["t"] >= t_from
 
@@ -81,5 +79,4 @@ def _fig_disturbance(runs, path: Path, t_from: float | None) -> Path:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
