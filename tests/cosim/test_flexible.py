@@ -42,26 +42,55 @@ def test_the_shipped_model_is_what_identification_finds():
                                rtol=1e-4, atol=1e-6)
 
 
+STUCK_MODE_HZ = np.sqrt(K / M2) / (2 * np.pi)  # the load ringing on a held motor, 11.25 Hz
+COUPLED_MODE_HZ = 14.51  # the resonance of the free axis
+
+
+def resonance_amplitude(a: dict, f_hz: float, after: float = 1.2) -> float:
+    """Amplitude [m] of the true position error at f_hz from `after` (0.2 s past the arrival) to the
+    end: a lock-in on the error, blind to the static offset and to the broadband noise."""
+    m = a["t"] >= after
+    e = (a["position_ref"] - a["position_true"])[m]
+    return 2.0 * abs(np.mean((e - e.mean()) * np.exp(-2j * np.pi * f_hz * a["t"][m])))
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_without_friction_it_arrives_on_time_and_the_resonance_stays_quiet(seed):
     s = scenario.load("flexible", ["plant.parameters.friction=off", f"noise.seed={seed}"])
     result = master.run(s, logs=[])
     summary, a = result.summary, result.arrays
-    assert abs(summary.moves[0].error_at_arrival_m) < 20e-6
+    assert abs(summary.moves[0].error_at_arrival_m) < 5e-6
     assert summary.rms_error_m <= 2e-6
-    after = a["t"] >= 1.2  # from 0.2 s after the arrival: no ringing of the 14.5 Hz mode
-    error = (a["position_ref"] - a["position_true"])[after]
-    assert np.ptp(error) < 4e-6
+    for f in (STUCK_MODE_HZ, COUPLED_MODE_HZ):  # measured at most 0.3 um (seeds 1-5)
+        assert resonance_amplitude(a, f) < 1e-6
 
 
-def test_with_motor_friction_it_arrives_on_time_and_eompc_keeps_an_offset():
-    """With stick-slip on the motor the load rings once the motor sticks (the open part of issue 6):
-    offset-free EOMPC still arrives on time, well inside 0.5 mm; EOMPC keeps a millimetre offset."""
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_with_motor_friction_it_arrives_on_time_and_ends_at_the_noise_level(seed):
+    """Issue 6: on the flexible axis with motor stick-slip, offset-free EOMPC with the identified model
+    arrives in the requested motion time, ends at the noise level (RMS over the last 0.5 s at most
+    2 um; 1.47 um at worst over seeds 1-30) and leaves both resonances quiet after the arrival."""
+    result = master.run(scenario.load("flexible", [f"noise.seed={seed}"]), logs=[])
+    summary, a = result.summary, result.arrays
+    assert summary.moves[0].planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
+    assert abs(summary.moves[0].error_at_arrival_m) < 5e-6  # 1.78 um at worst over seeds 1-30
+    assert summary.rms_error_m <= 2e-6
+    assert summary.max_abs_current_A < 3.0
+    for f in (STUCK_MODE_HZ, COUPLED_MODE_HZ):  # measured at most 0.6 um (seeds 1-5)
+        assert resonance_amplitude(a, f) < 1e-6
+    after = a["t"] >= 1.2
+    assert np.ptp((a["position_ref"] - a["position_true"])[after]) < 4e-6
+
+
+def test_eompc_keeps_an_offset_on_the_flexible_axis():
     s = scenario.load("flexible")
-    offset_free = master.run(s, logs=[]).summary
     eompc = master.run(s, kind="eompc", logs=[]).summary
-    assert abs(offset_free.moves[0].error_at_arrival_m) < 0.5e-3
-    assert offset_free.moves[0].planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
-    assert offset_free.max_abs_current_A < 3.0
-    assert eompc.rms_error_m > 1e-3
-    assert offset_free.rms_error_m < eompc.rms_error_m / 20
+    assert eompc.rms_error_m > 1e-3  # 2.2 mm
+
+
+def test_a_stop_that_slides_past_the_arrival_leaves_the_load_ringing_on_the_stuck_motor():
+    """Why the scenario pins N_min = n/m = 4: with N_min = 5 the last plans end after t = 1.0 s, the
+    motor comes to rest on its own, sticks, and the load rings at sqrt(k/m2) (12.0 um measured)."""
+    s = scenario.load("flexible", ["controller.by_kind.offset-free-eompc.n_min=5"])
+    a = master.run(s, logs=[]).arrays
+    assert resonance_amplitude(a, STUCK_MODE_HZ) > 5e-6
