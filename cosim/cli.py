@@ -133,12 +133,12 @@ def _progress(label: str, enabled: bool) -> Iterator:
         yield update
 
 
-def _load(scenario: str, sets: tuple[str, ...], model_file: Path | None = None):
+def _load(scenario: str, sets: tuple[str, ...], model_file: Path | None = None, fmu: Path | None = None):
     from cosim.scenario import load
 
     if model_file is not None and not Path(model_file).is_file():
         raise UsageFailure(f"model file {str(model_file)!r} does not exist")
-    return load(scenario, list(sets), model_file=model_file)
+    return load(scenario, list(sets), model_file=model_file, plant_fmu=fmu)
 
 
 def _map_variables(s, input_name, output_name, velocity_name, disturbance_name):
@@ -183,8 +183,9 @@ def run(scenario: str, kind: str | None, fmu: Path | None, input_name: str | Non
         sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
     """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
 
-    With --input/--output the FMU's variables are mapped by name: only those two are required;
-    velocity and disturbance are logged when named.
+    With --fmu the scenario's plant parameters are dropped (they belong to its own plant); set the
+    new FMU's with --set plant.parameters.NAME=VALUE. With --input/--output the FMU's variables are
+    mapped by name: only those two are required; velocity and disturbance are logged when named.
 
     \b
     Examples:
@@ -196,7 +197,7 @@ def run(scenario: str, kind: str | None, fmu: Path | None, input_name: str | Non
     """
     from cosim.master import run as run_scenario
 
-    s = _load(scenario, sets, model_file)
+    s = _load(scenario, sets, model_file, fmu)
     s = _map_variables(s, input_name, output_name, velocity_name, disturbance_name)
     with _progress(f"{s.name} / {kind or s.controller.kind}", _progress_enabled(json_out)) as progress:
         result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)

@@ -153,15 +153,26 @@ _INTERNAL = {"source", "base_dir", "tuned"}
 
 
 def load(
-    name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = (), *, model_file: Path | None = None
+    name_or_path: str | Path,
+    overrides: list[str] | tuple[str, ...] = (),
+    *,
+    model_file: Path | None = None,
+    plant_fmu: Path | None = None,
 ) -> Scenario:
     """A built-in scenario by name, or a scenario file, with `key=value` overrides applied.
-    `model_file` replaces the controller's model by a model file (`cosim run --model`)."""
+    `model_file` replaces the controller's model by a model file (`cosim run --model`). `plant_fmu`
+    replaces the plant by another FMU (`cosim run --fmu`): the scenario's [plant.parameters] belong to
+    its own plant and are dropped; overrides of plant.parameters then apply to the new FMU."""
     text, origin, base_dir = _read_source(name_or_path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
+    if plant_fmu is not None:
+        plant = data.setdefault("plant", {})
+        if isinstance(plant, dict):
+            plant["fmu"] = str(Path(plant_fmu).resolve())
+            plant["parameters"] = {}
     for item in overrides:
         _apply_override(data, item)
     keys = [item.partition("=")[0].strip() for item in overrides]

@@ -170,6 +170,26 @@ def test_run_maps_an_fmu_by_variable_names(runner, fmu_dir):
     assert summary["rms_error_m"] <= 1.5e-6
 
 
+def test_run_drives_another_plant_without_the_scenarios_plant_parameters(runner, fmu_dir):
+    """The motor scenario's [plant.parameters] (friction_model, ...) belong to the linear motor: with
+    --fmu they are dropped, and --set plant.parameters.NAME reaches the new FMU."""
+    from importlib import resources
+
+    import models
+
+    fmu = str(models.ensure_fmu("flexible_axis", 2))
+    model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
+    args = ["run", "--fmu", fmu, "--input", "motor_current", "--output", "load_position", "--model", model, "--no-logs"]
+    result = invoke(runner, *args, "--json", "--set", "plant.parameters.friction=off")
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["fmu"] == fmu
+    assert abs(summary["moves"][0]["error_at_arrival_m"]) < 20e-6
+    result = invoke(runner, *args, "--set", "plant.parameters.mass=5")
+    assert result.exit_code == 2
+    assert result.stderr.startswith("Error: flexible_axis.fmu has no parameter 'mass'; close names: ")
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
