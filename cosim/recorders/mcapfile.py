@@ -18,13 +18,17 @@ The file is written by a small chunk writer (records of the `mcap` package, mess
 batch): the `mcap` Writer costs about 3 us per message, and six messages per sample are too many for
 a loop that must run 100 times faster than real time. One zstd chunk per `FLUSH_PERIOD_S` (0.5 s
 simulated), flushed to the file, so a process that dies loses at most that much; the summary
-section and footer are written on close.
+section and footer are written on close. The chunk index of the summary (one record per chunk, 7200
+an hour) is spooled to an unnamed temporary file in the log's folder as it is written, and copied
+into the summary on close, so that memory stays flat however long the run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import struct
+import tempfile
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
@@ -196,12 +200,14 @@ class _ChunkWriter:
 
     _MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish time
 
-    def __init__(self, stream: BinaryIO) -> None:
+    def __init__(self, stream: BinaryIO, index_spool: BinaryIO) -> None:
+        """`index_spool`: an empty file, read and written, that keeps the chunk index records until
+        `finish` copies them into the summary."""
         self._stream = stream
         self._compressor = zstandard.ZstdCompressor(level=1)
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
-        self._chunk_indexes: list[ChunkIndex] = []
+        self._index_spool = index_spool
         self._metadata_indexes: list = []
         self._pending: list[Schema | Channel] = []  # written at the start of the next chunk
         self._statistics = Statistics(
@@ -219,10 +225,8 @@ class _ChunkWriter:
         self._write_record(Header(profile="", library=LIBRARY))
 
     def _write_record(self, record: object) -> int:
-        builder = RecordBuilder()
-        record.write(builder)  # type: ignore[attr-defined]
         offset = self._stream.tell()
-        self._stream.write(builder.end())
+        self._stream.write(_record_bytes(record))
         return offset
 
     def add_schema(self, name: str, data: bytes) -> int:
@@ -321,19 +325,18 @@ class _ChunkWriter:
             counts[channel] += entries.size
         index_bytes = b"".join(index_parts)
         self._stream.write(index_bytes)
-        self._chunk_indexes.append(
-            ChunkIndex(
-                message_start_time=start,
-                message_end_time=end,
-                chunk_start_offset=chunk_offset,
-                chunk_length=len(chunk_bytes),
-                message_index_offsets=index_offsets,
-                message_index_length=len(index_bytes),
-                compression="zstd",
-                compressed_size=len(compressed),
-                uncompressed_size=len(records),
-            )
+        index = ChunkIndex(
+            message_start_time=start,
+            message_end_time=end,
+            chunk_start_offset=chunk_offset,
+            chunk_length=len(chunk_bytes),
+            message_index_offsets=index_offsets,
+            message_index_length=len(index_bytes),
+            compression="zstd",
+            compressed_size=len(compressed),
+            uncompressed_size=len(records),
         )
+        self._index_spool.write(_record_bytes(index))
         stats = self._statistics
         stats.message_start_time = start if stats.message_count == 0 else min(start, stats.message_start_time)
         stats.message_end_time = max(end, stats.message_end_time)
@@ -342,35 +345,50 @@ class _ChunkWriter:
         self._stream.flush()
 
     def finish(self) -> None:
-        """Data end, the summary section (schemas, channels, statistics, indexes), footer, magic."""
+        """Data end, the summary section (schemas, channels, statistics, the spooled chunk index,
+        metadata index, summary offsets), footer, magic."""
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = self._stream.tell()
-        builder = RecordBuilder()
+        crc = 0
         offsets: list[SummaryOffset] = []
-        groups = (
-            (Opcode.SCHEMA, self._schemas),
-            (Opcode.CHANNEL, self._channels),
-            (Opcode.STATISTICS, [self._statistics]),
-            (Opcode.CHUNK_INDEX, self._chunk_indexes),
-            (Opcode.METADATA_INDEX, self._metadata_indexes),
-        )
-        for opcode, records in groups:
-            if not records:
-                continue
-            group_start = builder.count
-            for record in records:
-                record.write(builder)
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + group_start, group_length=builder.count - group_start))
-        summary_offset_start = summary_start + builder.count
+
+        def group(opcode: int, parts: list[bytes] | BinaryIO) -> None:
+            nonlocal crc
+            group_start = self._stream.tell()
+            if isinstance(parts, list):
+                for part in parts:
+                    crc = zlib.crc32(part, crc)
+                    self._stream.write(part)
+            else:  # the spool, copied in blocks
+                parts.seek(0)
+                while block := parts.read(1 << 20):
+                    crc = zlib.crc32(block, crc)
+                    self._stream.write(block)
+            length = self._stream.tell() - group_start
+            if length:
+                offsets.append(SummaryOffset(group_opcode=opcode, group_start=group_start, group_length=length))
+
+        self._index_spool.flush()
+        group(Opcode.SCHEMA, [_record_bytes(r) for r in self._schemas])
+        group(Opcode.CHANNEL, [_record_bytes(r) for r in self._channels])
+        group(Opcode.STATISTICS, [_record_bytes(self._statistics)])
+        group(Opcode.CHUNK_INDEX, self._index_spool)
+        group(Opcode.METADATA_INDEX, [_record_bytes(r) for r in self._metadata_indexes])
+        summary_offset_start = self._stream.tell()
         for offset in offsets:
-            offset.write(builder)
-        summary = builder.end()
-        crc = zlib.crc32(summary)
+            record = _record_bytes(offset)
+            crc = zlib.crc32(record, crc)
+            self._stream.write(record)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-        self._stream.write(summary)
         self._write_record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
         self._stream.write(MAGIC)
         self._stream.flush()
+
+
+def _record_bytes(record: object) -> bytes:
+    builder = RecordBuilder()
+    record.write(builder)  # type: ignore[attr-defined]
+    return builder.end()
 
 
 class McapRecorder:
@@ -382,9 +400,13 @@ class McapRecorder:
         self._buffer = SampleBuffer(info, flush_period_s)
         self._samples = 0
         self._closed = False
-        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        self._files = contextlib.ExitStack()  # closed in close()
         try:
-            self._writer = _ChunkWriter(self._file)
+            self._file = self._files.enter_context(open(self.path, "wb"))
+            # The chunk index until close: unnamed (unlinked at once where the system allows), so a
+            # process that dies leaves none behind.
+            spool = tempfile.TemporaryFile(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".index")
+            self._writer = _ChunkWriter(self._file, self._files.enter_context(spool))
             self._channel: dict[str, int] = {}
             for topic, (name, schema) in _schemas(info).items():
                 self._channel[topic] = self._writer.add_channel(topic, self._writer.add_schema(name, schema))
@@ -403,7 +425,7 @@ class McapRecorder:
             self._writer.add_metadata("run_info", {key: str(value) for key, value in run_info.items()})
             self._write_json("/run_info", 0, run_info)
         except BaseException:
-            self._file.close()
+            self._files.close()
             raise
 
     # The JSON of all scalar topics of one sample comes from one %-format: the integer seconds and
@@ -487,4 +509,4 @@ class McapRecorder:
             self._write_json("/summary", last_ns, {"summary": summary, "error": error, "samples": self._samples})
             self._writer.finish()
         finally:
-            self._file.close()
+            self._files.close()
