@@ -14,24 +14,36 @@ value per series and row, named and coloured by a static `rr.SeriesLines` (see `
 
 All signals of a batch (`RRD_FLUSH_PERIOD_S`, 1 s simulated) go to Rerun as one Arrow record
 batch, which becomes one chunk per entity: ten chunks per batch. The SDK's costs are per chunk
-(about 80 us of CPU each, and some memory it keeps for every chunk written to a file,
-rerun-io/rerun#12623), which is why the series of a panel share one entity rather than one entity
-per series (20 chunks a batch before). The recording stream's file sink writes each batch soon
-after; the stream is flushed (about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close, which
-writes the footer.
+(about 80 us of CPU each), which is why the series of a panel share one entity rather than one
+entity per series (20 chunks a batch before). The recording stream's file sink writes each batch
+soon after; the stream is flushed (about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close.
+
+Memory: a file sink that writes the RRD footer keeps a row of its manifest in memory for every chunk
+written, until the end (about 0.8 kB a chunk with these components: 8 MiB per 1000 s simulated,
+rerun-io/rerun#12623). So the run is written without a footer, as any file is until its end, and
+close() writes the file again with one (`_write_indexed`): the same chunks read back one by one,
+those of each entity merged up to the SDK's live compaction limits (4096 rows, 384 KiB), so the
+closed file has about 1300 chunks per simulated hour instead of 36 000, a footer that small, and
+30 % fewer bytes. That takes about 1 s per 1000 s simulated (0.1 ms a chunk read) and, while it
+runs, some 20-30 MiB more memory, the same for a run of 5 minutes or an hour.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import sys
 import uuid
+import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
-from rerun.chunk import Chunk
+from rerun.chunk import Chunk, RrdReader
 
 from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, json_safe
 from cosim.signals import RunInfo, Signals
@@ -224,8 +236,10 @@ class RerunRecorder:
         self._samples = 0
         self._batches = 0
         self._closed = False
-        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4(), send_properties=True)
-        self._rec.save(self.path, default_blueprint=default_blueprint())
+        self._recording_id = str(uuid.uuid4())
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=self._recording_id, send_properties=True)
+        with _quiet_stderr():  # the SDK warns that a file without footer is slower to seek; close() writes one
+            self._rec.save(self.path, default_blueprint=default_blueprint(), write_footer=False)
         self._write_header()
 
     def _write_header(self) -> None:
@@ -298,3 +312,121 @@ class RerunRecorder:
         finally:
             self._rec.flush()
             self._rec.disconnect()
+        _write_indexed(self.path, self._recording_id)
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Standard error (file descriptor 2) to /dev/null for the duration: the Rerun SDK warns from
+    Rust, which no Python filter reaches, and only RUST_LOG set before it is imported would."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
+# The SDK's compaction limits for the viewer (rerun.chunk.OptimizationProfile.LIVE): merged chunks
+# of an entity stay below both.
+_MERGE_MAX_ROWS = 4096
+_MERGE_MAX_BYTES = 384 * 1024
+# Chunks sent between two flushes of the rewriting stream: bounds what waits in its queue.
+_MERGE_FLUSH_EVERY = 256
+
+
+class _ChunkMerger:
+    """Sends chunks to `rec`, those of one entity and schema on `TIMELINE` alone concatenated in time
+    order up to `_MERGE_MAX_ROWS` rows and about `_MERGE_MAX_BYTES`; other chunks (static ones, those
+    on other timelines too or not sorted in time) are sent as they are."""
+
+    def __init__(self, rec: rr.RecordingStream) -> None:
+        self._rec = rec
+        self._groups: dict[str, _Group] = {}
+        self._sent = 0
+
+    def add(self, chunk: Chunk) -> None:
+        if chunk.is_static or chunk.timeline_names != [TIMELINE]:
+            self._send(chunk)
+            return
+        batch = chunk.to_record_batch()
+        time_field = batch.schema.field(TIMELINE)
+        if batch.num_rows == 0 or (time_field.metadata or {}).get(b"rerun:is_sorted") != b"true":
+            self._send(chunk)
+            return
+        times = batch.column(TIMELINE).view(pa.int64()).to_numpy()
+        entity = chunk.entity_path
+        group = self._groups.get(entity)
+        if group is not None and not group.takes(batch, int(times[0])):
+            self._emit(entity)
+            group = None
+        if group is None:
+            self._groups[entity] = _Group(batch, int(times[-1]))
+        else:
+            group.append(batch, int(times[-1]))
+
+    def _emit(self, entity: str) -> None:
+        batches = self._groups.pop(entity).batches
+        (chunk,) = Chunk.from_record_batch(batches[0] if len(batches) == 1 else pa.concat_batches(batches))
+        self._send(chunk)
+
+    def _send(self, chunk: Chunk) -> None:
+        self._rec.send_chunks(chunk)
+        self._sent += 1
+        if self._sent % _MERGE_FLUSH_EVERY == 0:
+            self._rec.flush()
+
+    def finish(self) -> None:
+        """Send what is still merging."""
+        for entity in list(self._groups):
+            self._emit(entity)
+
+
+class _Group:
+    """The record batches of one entity being merged: all of the first one's schema and chunk id
+    (its row ids are kept; the chunk itself is not written), in time order."""
+
+    def __init__(self, first: pa.RecordBatch, last_time: int) -> None:
+        self.batches = [first]
+        self.rows = first.num_rows
+        self.max_rows = max(1, min(_MERGE_MAX_ROWS, _MERGE_MAX_BYTES * first.num_rows // max(1, first.nbytes)))
+        self.last_time = last_time
+
+    def takes(self, batch: pa.RecordBatch, first_time: int) -> bool:
+        return (
+            first_time >= self.last_time
+            and self.rows + batch.num_rows <= self.max_rows
+            and batch.schema.equals(self.batches[0].schema, check_metadata=False)
+        )
+
+    def append(self, batch: pa.RecordBatch, last_time: int) -> None:
+        self.batches.append(batch.replace_schema_metadata(self.batches[0].schema.metadata))
+        self.rows += batch.num_rows
+        self.last_time = last_time
+
+
+def _write_indexed(path: Path, recording_id: str) -> None:
+    """Write the footer-less recording `path` again, with the RRD footer and merged chunks
+    (`_ChunkMerger`), and the default blueprint; the new file replaces `path` once complete, so a
+    failure leaves the readable file without footer."""
+    partial = path.with_name(f".{path.name}.indexing")
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
+    try:
+        rec.save(partial, default_blueprint=default_blueprint())
+        merger = _ChunkMerger(rec)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="RRD file has no footer")
+            for chunk in RrdReader(path).stream():
+                merger.add(chunk)
+        merger.finish()
+        rec.flush()
+        rec.disconnect()
+        os.replace(partial, path)
+    except BaseException:
+        rec.disconnect()
+        partial.unlink(missing_ok=True)
+        raise

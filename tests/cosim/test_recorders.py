@@ -32,7 +32,7 @@ from cosim.recorders import (
     read_rrd,
     read_rrd_summary,
 )
-from cosim.recorders import mcapfile
+from cosim.recorders import mcapfile, rrd
 from cosim.recorders.mcapfile import format_fixed
 from cosim.recorders.rrd import PANELS, PLAN_ENTITIES
 from cosim.signals import SCALAR_FIELDS
@@ -93,7 +93,8 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
     # One entity per panel, its series as the instances of one Scalars row, named statically.
     temporal = [c for c in chunks if not c.is_static and c.entity_path not in ("/solver/status",)]
     assert {c.entity_path for c in temporal} == {"/" + e for e, _ in PANELS} | {"/" + e for e in PLAN_ENTITIES}
-    assert len(temporal) == 3 * (len(PANELS) + len(PLAN_ENTITIES))  # three batches
+    # Written as three 1 s chunks per entity, merged into one on close (see test_rrd_chunks_...).
+    assert len(temporal) == len(PANELS) + len(PLAN_ENTITIES)
     for entity, series in PANELS:
         rows = [c.to_record_batch().column("Scalars:scalars") for c in temporal if c.entity_path == "/" + entity]
         assert sum(len(r) for r in rows) == N and all(set(r.value_lengths().to_pylist()) == {len(series)} for r in rows)
@@ -145,6 +146,77 @@ def test_mcap_passes_rerun_mcap_check_and_the_mcap_reader(run_files):
         # Indexed reading (what Foxglove does) gives the messages in time order.
         times = [m.log_time for _, _, m in reader.iter_messages(topics=["/position"])]
         assert times == sorted(times) and len(times) == N
+
+
+def test_rrd_chunks_of_an_entity_are_merged_on_close_within_the_limit(tmp_path, synthetic, monkeypatch):
+    monkeypatch.setattr(rrd, "_MERGE_MAX_ROWS", 250)  # three 1 s chunks of 100 rows: 200 + 100
+    samples = synthetic.run(N)
+    (path,) = synthetic.record(tmp_path / "run", samples, synthetic.info(), kinds=("rrd",))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]  # no partial file left
+    rows: dict[str, list[int]] = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        if not chunk.is_static and chunk.entity_path != "/solver/status":
+            rows.setdefault(chunk.entity_path, []).append(chunk.num_rows)
+    assert rows == {"/" + e: [200, 100] for e in [*(e for e, _ in PANELS), *PLAN_ENTITIES]}
+    data = read_rrd(path)
+    for name in SCALAR_FIELDS[1:]:
+        np.testing.assert_array_equal(data[name], written(samples, name), err_msg=name)
+    result = rerun_cli("rrd", "verify", str(path))  # with its footer
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_rrd_left_without_footer_if_writing_it_again_fails(tmp_path, synthetic, monkeypatch):
+    def fail(self, chunk):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(rrd._ChunkMerger, "add", fail)
+    samples = synthetic.run(150)
+    recorder = RerunRecorder(tmp_path / "run.rrd", synthetic.info())
+    for s in samples:
+        recorder.sample(s.t, s)
+    with pytest.raises(OSError, match="disk full"):
+        recorder.close(summary={"energy": 1.0})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]
+    np.testing.assert_array_equal(read_rrd(tmp_path / "run.rrd")["current"], written(samples, "current"))
+    assert read_rrd_summary(tmp_path / "run.rrd")["summary"] == {"energy": 1.0}
+
+
+_RSS_WRITER = """
+import pickle, sys
+from pathlib import Path
+from cosim.recorders import RerunRecorder
+samples, info = pickle.loads(Path(sys.argv[1]).read_bytes())
+recorder = RerunRecorder(Path(sys.argv[2]), info)
+page = 4096
+for k in range(int(sys.argv[3])):
+    s = samples[k % len(samples)]
+    recorder.sample(k * info.dt, s)
+    if k % 1000 == 0:
+        with open("/proc/self/statm") as f:
+            print(k * info.dt, int(f.read().split()[1]) * page / 2**20, flush=True)
+recorder.close()
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="reads the resident set size from /proc")
+def test_rerun_recorder_memory_stays_flat_while_writing(tmp_path, synthetic):
+    # 900 s simulated: 9000 chunks. A file sink that writes the footer keeps about 0.8 kB a chunk
+    # (7 MiB here); written without footer during the run, the process stays flat.
+    (tmp_path / "samples.pickle").write_bytes(pickle.dumps((synthetic.run(600), synthetic.info())))
+    result = subprocess.run(
+        [sys.executable, "-c", _RSS_WRITER, str(tmp_path / "samples.pickle"), str(tmp_path / "long.rrd"), "90000"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""  # the SDK's warning of a file without footer is not shown
+    t, mib = np.array([line.split() for line in result.stdout.splitlines()], dtype=float).T
+    after = t >= 200
+    growth = mib[after][-1] - mib[after][0]
+    assert growth < 1.5, f"RSS grew {growth:.1f} MiB from t = 200 s to {t[-1]:.0f} s"
+    assert len(read_rrd(tmp_path / "long.rrd")["t"]) == 90000
 
 
 def test_mcap_summary_indexes_every_chunk_of_the_file(tmp_path, synthetic):
