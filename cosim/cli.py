@@ -326,10 +326,13 @@ def build(out: Path | None) -> None:
 @click.option("--amplitude", type=click.FloatRange(min=0, min_open=True), help="Excitation amplitude [A] (default 1.5).")
 @click.option("--clock", type=click.FloatRange(min=0, min_open=True),
               help="Shortest hold of the PRBS excitation [s] (default 0.1; shorter to excite a resonance).")
+@click.option("--kp", type=float, help="Gain of the stabilising position feedback [A/m] (default 30).")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Experiment length [s] (default 20).")
 @click.option("-o", "--out", type=click.Path(path_type=Path), help="Model file to write (default: <FMU name>.model.toml).")
 @click.option("--json", "json_out", is_flag=True, help="Print poles, DC gain and fit as JSON.")
 def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_time: float, sets: tuple[str, ...],
-             integrator: bool, amplitude: float | None, clock: float | None, out: Path | None, json_out: bool) -> None:
+             integrator: bool, amplitude: float | None, clock: float | None, kp: float | None, duration: float | None,
+             out: Path | None, json_out: bool) -> None:
     """Identify a discrete model of FMU from an experiment on the FMU itself.
 
     The axis is excited around a stabilising position feedback, so that it stays inside its band;
@@ -346,7 +349,9 @@ def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_ti
     parameters = _fmu_parameters(sets)
     with _progress("identifying", _progress_enabled(json_out)):
         result = idm.identify(fmu, Mapping(input_name, output_name, None, None), order=order, dt=sample_time,
-                              parameters=parameters, settings=_identify_settings(integrator, amplitude, clock))
+                              parameters=parameters,
+                              settings=_identify_settings(integrator, amplitude=amplitude, clock=clock, kp=kp,
+                                                          duration=duration))
     path = idm.write_model(out or Path(f"{Path(fmu).stem}.model.toml"), result)
     if json_out:
         click.echo(json.dumps({"model": str(path), "poles": [[p.real, p.imag] for p in result.poles],
@@ -358,11 +363,11 @@ def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_ti
         print_identification(result, path)
 
 
-def _identify_settings(integrator: bool, amplitude: float | None, clock: float | None):
+def _identify_settings(integrator: bool, **options: float | None):
+    """IdentifySettings with the options given on the command line (None: the default)."""
     from cosim.identify import IdentifySettings
 
-    given = {k: v for k, v in (("amplitude", amplitude), ("clock", clock)) if v is not None}
-    return IdentifySettings(integrator=integrator, **given)
+    return IdentifySettings(integrator=integrator, **{k: v for k, v in options.items() if v is not None})
 
 
 def _fmu_parameters(sets: tuple[str, ...]) -> dict:

@@ -204,7 +204,7 @@ def _experiment(
             if abs(position - start) > s.band:
                 raise ExperimentError(
                     f"the axis left the position band {start:g} +- {s.band:g} m at t = {plant.time:.2f} s "
-                    f"(position {position:.6g} m): lower settings.amplitude or raise settings.kp"
+                    f"(position {position:.6g} m): lower the amplitude, or raise kp, the stabilising feedback gain"
                 )
             return position
 

@@ -225,6 +225,21 @@ def test_run_with_a_model_file(runner, tmp_path):
     assert result.stderr == f"Error: model file '{tmp_path / 'none.toml'}' does not exist\n"
 
 
+def test_identify_takes_the_experiment_settings_its_errors_name(runner, tmp_path):
+    import models
+
+    fmu = str(models.ensure_fmu("linear_motor", 2))
+    args = ["identify", fmu, "--input", "u", "--output", "position", "--set", "friction_model=off",
+            "-o", str(tmp_path / "m.toml"), "--duration", "5"]
+    result = invoke(runner, *args, "--amplitude", "3", "--kp", "0.1")
+    assert result.exit_code == 1
+    assert re.fullmatch(r"Error: the axis left the position band 0 \+- 0\.1 m at t = \d+\.\d\d s \(position \S+ m\): "
+                        r"lower the amplitude, or raise kp, the stabilising feedback gain\n", result.stderr)
+    result = invoke(runner, *args, "--amplitude", "3", "--kp", "100", "--json")
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(result.stdout)["fit_percent"] > 95
+
+
 def test_identify_writes_a_model_the_run_accepts(runner, tmp_path):
     import models
 
