@@ -4,9 +4,11 @@ Prints median / p99 / max / mean wall time per sample for no recorder, each reco
 the process CPU time per sample (all threads, with Rerun's encoder and writer threads, close
 included), and the time of close(). The mean is what bounds the real-time factor: the writes happen
 once per batch, so the median is the cost of buffering a sample and p99/max that of writing a batch.
-With --memory S, also the growth of the process's resident set per 1000 simulated seconds while
-each recorder alone writes S simulated seconds (the Rerun SDK keeps memory per chunk written to a
-file, rerun-io/rerun#12623; without logs the growth is zero).
+The close of the Rerun recorder writes its file again with the RRD footer and merged chunks (see
+cosim/recorders/rrd.py). With --memory S, also the growth of the process's resident set per 1000
+simulated seconds while each recorder alone writes S simulated seconds (without logs it is zero;
+it was 7.4 MiB for Rerun while its file sink kept a manifest row per chunk for the footer,
+rerun-io/rerun#12623, and 2.2 MiB for MCAP while its chunk index was kept in memory).
 
     /work/venv/bin/python benchmarks/bench_recorders.py [--seconds 60] [--memory 1200] [--out DIR]
 """

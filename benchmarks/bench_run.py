@@ -5,7 +5,9 @@
 
 The real-time factor is simulated seconds per wall second of the stepping loop (FMU, controller,
 recorders). The aim is >= 100 with both logs on. Memory is the process's resident set size, sampled
-through the run's progress callback; "flat" means it stops growing after the first minutes.
+through the run's progress callback; "flat" means it stops growing after the first minutes. A
+thread also samples it every 20 ms, for the peak while the logs are closed after the loop (the .rrd
+is written again with its footer then, see cosim/recorders/rrd.py).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import argparse
 import resource
 import statistics
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -46,19 +49,36 @@ def report(label: str, values: list[float]) -> None:
 def hour(out: Path) -> None:
     s = scenario.load("motor", ["duration=3600.0"])
     samples: list[tuple[int, float]] = []
+    loop_done = threading.Event()
+    peaks = {"loop": 0.0, "after": 0.0}  # the highest RSS during the loop and after it (closing the logs)
+    stop = threading.Event()
+
+    def watch() -> None:
+        while not stop.wait(0.02):
+            key = "after" if loop_done.is_set() else "loop"
+            peaks[key] = max(peaks[key], rss_mib())
 
     def progress(done: int, total: int) -> None:
         samples.append((done, rss_mib()))
+        if done == total:
+            loop_done.set()
 
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
     start = time.perf_counter()
     result = master.run(s, out=out / "hour", progress=progress)
     wall = time.perf_counter() - start
+    stop.set()
+    watcher.join()
+    loop_wall = result.summary.simulated_time_s / result.summary.real_time_factor
     print(f"one simulated hour with both logs: wall {wall:.1f} s, real-time factor "
-          f"{result.summary.real_time_factor:.0f}")
+          f"{result.summary.real_time_factor:.0f} (loop {loop_wall:.1f} s, outside it {wall - loop_wall:.1f} s)")
     for done, mib in samples[:: max(1, len(samples) // 10)] + samples[-1:]:
         print(f"  t = {done * s.controller.model.dt:7.0f} s   RSS {mib:7.1f} MiB")
     after_warmup = [m for d, m in samples if d * s.controller.model.dt >= 300]
     print(f"  RSS growth after t = 300 s: {after_warmup[-1] - after_warmup[0]:+.1f} MiB")
+    print(f"  peak RSS: {peaks['loop']:.1f} MiB in the loop, {peaks['after']:.1f} MiB after it (closing the logs); "
+          f"{rss_mib():.1f} MiB after the run")
     for kind in ("rrd", "mcap"):
         path = Path(result.summary.logs[kind])
         print(f"  {kind}: {path.stat().st_size / 2**20:.1f} MiB")
