@@ -318,7 +318,8 @@ class RerunRecorder:
 @contextlib.contextmanager
 def _quiet_stderr() -> Iterator[None]:
     """Standard error (file descriptor 2) to /dev/null for the duration: the Rerun SDK warns from
-    Rust, which no Python filter reaches, and only RUST_LOG set before it is imported would."""
+    Rust, which no Python filter reaches, and only RUST_LOG set before it is imported would. What
+    other threads write to stderr meanwhile (the call to save() takes about a millisecond) is lost."""
     sys.stderr.flush()
     saved = os.dup(2)
     null = os.open(os.devnull, os.O_WRONLY)

@@ -228,7 +228,8 @@ def test_mcap_summary_indexes_every_chunk_of_the_file(tmp_path, synthetic):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]  # the spool of the index is gone
     with open(tmp_path / "run.mcap", "rb") as stream:
         chunks = [r for r in StreamReader(stream, emit_chunks=True, validate_crcs=True).records if isinstance(r, McapChunk)]
-        streamed = [r for r in StreamReader(stream.seek(0) or stream, validate_crcs=True).records if isinstance(r, Message)]
+    with open(tmp_path / "run.mcap", "rb") as stream:
+        streamed = [r for r in StreamReader(stream, validate_crcs=True).records if isinstance(r, Message)]
     assert len(chunks) == 32 and len(streamed) == 6 * N + 2  # with /run_info and /summary
     data = (tmp_path / "run.mcap").read_bytes()
     with open(tmp_path / "run.mcap", "rb") as stream:
