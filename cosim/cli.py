@@ -314,6 +314,11 @@ def build(out: Path | None) -> None:
         click.echo(str(path))
 
 
+POOR_FIT_PERCENT = 90.0
+"""Below this fit on validation data `cosim identify` warns that the model may not serve a controller
+(the flexible axis with its friction on fits to about 60 %; the linear motor with its friction, 93 %)."""
+
+
 @cli.command()
 @click.argument("fmu", type=click.Path(path_type=Path))
 @click.option("--input", "input_name", required=True, metavar="NAME", help="FMU variable of the current [A].")
@@ -361,6 +366,10 @@ def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_ti
         from cosim.report import print_identification
 
         print_identification(result, path)
+    if result.fit_percent < POOR_FIT_PERCENT:
+        click.echo(f"Warning: the model fits the validation data to {result.fit_percent:.1f} % only: friction or "
+                   "another nonlinearity biases a linear fit; switch it off for the experiment if the FMU can "
+                   "(--set NAME=VALUE), or try other --amplitude and --clock", err=True)
 
 
 def _identify_settings(integrator: bool, **options: float | None):

@@ -240,6 +240,21 @@ def test_identify_takes_the_experiment_settings_its_errors_name(runner, tmp_path
     assert json.loads(result.stdout)["fit_percent"] > 95
 
 
+def test_identify_warns_of_a_poor_fit(runner, tmp_path):
+    import models
+
+    fmu = str(models.ensure_fmu("flexible_axis", 2))
+    args = ["identify", fmu, "--input", "motor_current", "--output", "load_position", "--order", "4",
+            "--clock", "0.02", "-o", str(tmp_path / "m.toml"), "--json"]
+    with_friction = invoke(runner, *args)
+    assert with_friction.exit_code == 0, with_friction.stderr
+    assert json.loads(with_friction.stdout)["fit_percent"] < 90
+    assert with_friction.stderr.startswith("Warning: the model fits the validation data to ")
+    without = invoke(runner, *args, "--set", "friction=off")
+    assert json.loads(without.stdout)["fit_percent"] > 99
+    assert without.stderr == ""
+
+
 def test_identify_writes_a_model_the_run_accepts(runner, tmp_path):
     import models
 
