@@ -7,7 +7,8 @@ the carriage has travelled 1 mm against it, as the plant FMU's paper friction mo
 it prints the wall time of ``Controller.step`` as median, p99 and max (microseconds), and, in the
 same run, two baselines: the same controller solved naively (the condensed QP handed to OSQP and
 set up from scratch every sample) and a plain dense active-set solve (DAQP ``solve``, set up and
-factorised every sample, no closed-form shortcut).
+factorised every sample, no closed-form shortcut). Then the construction times: make_controller per
+kind and backend, and the prediction maps of every horizon against building each N step by step.
 
     python benchmarks/bench_controller.py [--repeat 3]
 """
@@ -98,6 +99,48 @@ def main() -> None:
                   f"{best['energy']:8.2f} {best['err_1s'] * 1e3:7.3f}mm {best['rms_end'] * 1e6:6.2f}um "
                   f"{best['qps_max']:7d}{'' if agree else '  (differs from fast!)'}")
     print("target for offset-free EOMPC (fast): median <= 20 us, p99 <= 200 us, max <= 2000 us")
+    construction()
+
+
+def _ms(times: list[float]) -> str:
+    t = 1e3 * np.array(times)
+    return f"{np.median(t):8.1f} {np.percentile(t, 99):8.1f} {t.max():8.1f}"
+
+
+def construction(repeat: int = 20) -> None:
+    """make_controller per kind and backend, and the prediction maps of every horizon N_min..N_max
+    cut from one Predictor against the baseline that simulates each N step by step."""
+    from controller.prediction import Predictor, stepwise_maps
+
+    print(f"\nconstruction, milliseconds over {repeat} builds")
+    header = f"{'controller':<18} {'what':<44} {'median':>8} {'p99':>8} {'max':>8}"
+    print(header)
+    print("-" * len(header))
+    for kind in KINDS:
+        for backend in ("fast", "osqp"):
+            settings = ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN) if kind != "eompc"
+                                          else EstimatorSettings(), backend=backend)
+            times = []
+            for _ in range(repeat):
+                start = time.perf_counter()
+                make_controller(kind, PAPER_MODEL, settings)
+                times.append(time.perf_counter() - start)
+            print(f"{kind:<18} {'make_controller, ' + backend:<44} {_ms(times)}")
+    ctrl = make_controller("offset-free-eompc", PAPER_MODEL, ControllerSettings())
+    planner = ctrl.planner
+    horizons = range(planner.n_min, planner.n_max + 1)
+    for name, build in (
+        ("maps of N = N_min..N_max: Predictor", lambda: [p.maps(N) for p in [Predictor(
+            planner.aug, planner.target, planner.layout, planner.bounds, planner.n_max)] for N in horizons]),
+        ("baseline: step-by-step per N", lambda: [stepwise_maps(
+            planner.aug, planner.target, planner.layout, planner.bounds, N, planner.n_max) for N in horizons]),
+    ):
+        times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            build()
+            times.append(time.perf_counter() - start)
+        print(f"{'offset-free-eompc':<18} {name:<44} {_ms(times)}")
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ import numpy as np
 
 from .errors import ModelError, SettingsError
 from .model import AugmentedModel, observability_matrix
-from .prediction import Bounds, HorizonMaps, Layout, horizon_maps
+from .prediction import Bounds, HorizonMaps, Layout, Predictor
 from .qp import DenseQP, FEAS_TOL, OSQPProblem, kkt_refine
 from .target import TargetCalculator
 
@@ -91,6 +91,7 @@ class EnergyOptimalPlanner:
         self.O = O
         self.n_plan = n_max * m + (n_max + 1) * plant.p
         self.horizons: list[_Horizon | None] = [None] * (n_max + 1)
+        self._predictor = Predictor(aug, target, layout, bounds, n_max)
         for N in range(1, n_max + 1):
             if N >= n_min or N == n_max:
                 self.horizons[N] = self._prepare(N)
@@ -108,7 +109,7 @@ class EnergyOptimalPlanner:
     def _prepare(self, N: int) -> _Horizon:
         aug, layout, bounds, m, n = self.aug, self.layout, self.bounds, self.m, self.n
         nv = layout.nv
-        maps: HorizonMaps = horizon_maps(aug, self.target, layout, bounds, N, self.n_max)
+        maps: HorizonMaps = self._predictor.maps(N)
         h = _Horizon()
         h.N, h.maps = N, maps
         Gamma = maps.xN[:, nv:]

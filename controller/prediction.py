@@ -15,7 +15,7 @@ import numpy as np
 from .model import AugmentedModel
 from .target import TargetCalculator
 
-__all__ = ["Layout", "Bounds", "HorizonMaps", "horizon_maps"]
+__all__ = ["Layout", "Bounds", "HorizonMaps", "Predictor", "horizon_maps", "stepwise_maps"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +113,75 @@ class HorizonMaps:
     free_rows: np.ndarray
 
 
+class Predictor:
+    """The model's responses over N_max steps, simulated once, from which :meth:`maps` cuts the
+    :class:`HorizonMaps` of any horizon N by indexing (EOMPC prepares every N in [N_min, N_max]).
+
+    With ``x_0`` from v and a constant disturbance, x_k is the sum of three responses: the free one
+    with the disturbance (common to all N), the input pulses u_j, j < N, each A^(k-1-j) B (block
+    Toeplitz), and the tail u_k = u_ref for k >= N, S_(k-N) u_ref with S_q = sum_(i<q) A^i B.
+    """
+
+    def __init__(self, aug: AugmentedModel, target: TargetCalculator | None, layout: Layout, bounds: Bounds,
+                 n_max: int) -> None:
+        plant = aug.plant
+        n, m, nv = plant.n, plant.m, layout.nv
+        self.aug, self.layout, self.bounds, self.n_max = aug, layout, bounds, n_max
+        if target is None:
+            self.x_ref = np.zeros((n, nv))
+            self.u_ref = np.zeros((m, nv))
+        else:
+            self.x_ref = target.Tx_d @ layout.dsel + target.Tx_y @ layout.rsel
+            self.u_ref = target.Tu_d @ layout.dsel + target.Tu_y @ layout.rsel
+        A, B = plant.A, plant.B
+        Bd_d = aug.Bd @ layout.dsel
+        free = np.empty((n_max + 1, n, nv))  # x_k on v with u = 0
+        tail = np.empty((n_max + 1, n, nv))  # S_q u_ref on v
+        pulse = np.empty((n_max + 1, n, m))  # A^(q-1) B, pulse[0] = 0
+        free[0], tail[0], pulse[0] = layout.xsel, 0.0, 0.0
+        tail_u = B @ self.u_ref
+        for k in range(n_max):
+            free[k + 1] = A @ free[k] + Bd_d
+            tail[k + 1] = A @ tail[k] + tail_u
+            pulse[k + 1] = B if k == 0 else A @ pulse[k]
+        self._free, self._tail, self._pulse = free, tail, pulse
+        self._Cd_d = aug.Cd @ layout.dsel
+        self._steps = np.arange(n_max + 1)
+
+    def maps(self, N: int, terminal: bool = True) -> HorizonMaps:
+        """The maps of horizon N; ``terminal``: EOMPC (the outputs from k = N on equal y_ref and are not
+        free rows); ``False`` for the MPC, whose outputs 1..N_max all depend on U."""
+        plant, layout, bounds, n_max = self.aug.plant, self.layout, self.bounds, self.n_max
+        n, m, nv = plant.n, plant.m, layout.nv
+        k = self._steps
+        ncol = nv + N * m
+        X = np.empty((n_max + 1, n, ncol))
+        X[:, :, :nv] = self._free + self._tail[np.maximum(k - N, 0)]
+        lag = k[:, None] - np.arange(N)[None, :]  # k - j: x_k gets A^(k-1-j) B u_j for k > j
+        X[:, :, nv:] = self._pulse[np.maximum(lag, 0)].transpose(0, 2, 1, 3).reshape(n_max + 1, n, N * m)
+        Y = plant.C @ X
+        Y[:, :, :nv] += self._Cd_d
+        U = np.zeros((n_max, m, ncol))
+        U[N:, :, :nv] = self.u_ref
+        free_steps = np.arange(min(N, n_max))
+        for i in range(m):  # u_j = U_j for j < N
+            U[free_steps, i, nv + free_steps * m + i] = 1.0
+        plan = np.concatenate([U.reshape(n_max * m, ncol), Y.reshape((n_max + 1) * plant.p, ncol)])
+        con_u = bounds.E @ U
+        con_y = Y[1:] if bounds.F is None else bounds.F @ X[1:]
+        con = np.concatenate([con_u.reshape(-1, ncol), con_y.reshape(-1, ncol)])
+        lo = np.concatenate([np.tile(bounds.lo_u, n_max), np.tile(bounds.lo_y, n_max)])
+        hi = np.concatenate([np.tile(bounds.hi_u, n_max), np.tile(bounds.hi_y, n_max)])
+        qu, qy = bounds.qu, bounds.qy
+        last_free_output = min(N - 1, n_max) if terminal else n_max
+        # rows of E u_j, j < N, then of the outputs k = 1..last_free_output: two contiguous ranges
+        free_rows = np.concatenate([np.arange(min(N, n_max) * qu), n_max * qu + np.arange(last_free_output * qy)])
+        return HorizonMaps(
+            N=N, plan=plan, con=con, lo=lo, hi=hi, xN=X[min(N, n_max)], x_all=X, x_ref=self.x_ref,
+            u_ref=self.u_ref, free_rows=free_rows,
+        )
+
+
 def horizon_maps(
     aug: AugmentedModel,
     target: TargetCalculator | None,
@@ -122,56 +191,34 @@ def horizon_maps(
     n_max: int,
     terminal: bool = True,
 ) -> HorizonMaps:
-    """Build :class:`HorizonMaps` for horizon ``N`` by simulating the model on linear maps.
+    """:class:`HorizonMaps` for one horizon ``N`` (see :class:`Predictor`, which serves many)."""
+    return Predictor(aug, target, layout, bounds, n_max).maps(N, terminal)
 
-    ``terminal``: EOMPC (the outputs from k = N on equal y_ref and are not free rows); ``False``
-    for the MPC, whose outputs 1..N_max all depend on U.
-    """
+
+def stepwise_maps(
+    aug: AugmentedModel, target: TargetCalculator, layout: Layout, bounds: Bounds, N: int, n_max: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference for :class:`Predictor` (tests, benchmarks; F = None): (x_all, plan, con) of horizon N
+    by stepping x+ = A x + B u_k + Bd d on linear maps of [v; U], one N at a time."""
     plant = aug.plant
-    n, m, p, nv = plant.n, plant.m, plant.p, layout.nv
+    n, m, nv = plant.n, plant.m, layout.nv
     ncol = nv + N * m
     xsel = np.hstack([layout.xsel, np.zeros((n, N * m))])
     dsel = np.hstack([layout.dsel, np.zeros((layout.nd, N * m))])
-    rsel = layout.rsel
-    if target is None:
-        x_ref_v = np.zeros((n, nv))
-        u_ref_v = np.zeros((m, nv))
-    else:
-        x_ref_v = target.Tx_d @ layout.dsel + target.Tx_y @ rsel
-        u_ref_v = target.Tu_d @ layout.dsel + target.Tu_y @ rsel
-    u_tail = np.hstack([u_ref_v, np.zeros((m, N * m))])
+    u_ref = target.Tu_d @ layout.dsel + target.Tu_y @ layout.rsel
     u_maps = []
     for k in range(n_max):
+        Uk = np.zeros((m, ncol))
         if k < N:
-            Uk = np.zeros((m, ncol))
             Uk[:, nv + k * m: nv + (k + 1) * m] = np.eye(m)
         else:
-            Uk = u_tail
+            Uk[:, :nv] = u_ref
         u_maps.append(Uk)
-    Bd_d = aug.Bd @ dsel
-    Cd_d = aug.Cd @ dsel
-    x = xsel
-    x_maps, y_maps = [x], [plant.C @ x + Cd_d]
+    x, xs = xsel, [xsel]
     for k in range(n_max):
-        x = plant.A @ x + plant.B @ u_maps[k] + Bd_d
-        x_maps.append(x)
-        y_maps.append(plant.C @ x + Cd_d)
-    plan = np.vstack(u_maps + y_maps)
-    E = bounds.E
-    con_u = [E @ Uk for Uk in u_maps]
-    if bounds.F is None:
-        con_y = [y_maps[k] for k in range(1, n_max + 1)]
-    else:
-        con_y = [bounds.F @ x_maps[k] for k in range(1, n_max + 1)]
-    con = np.vstack(con_u + con_y)
-    lo = np.concatenate([np.tile(bounds.lo_u, n_max), np.tile(bounds.lo_y, n_max)])
-    hi = np.concatenate([np.tile(bounds.hi_u, n_max), np.tile(bounds.hi_y, n_max)])
-    qu, qy = bounds.qu, bounds.qy
-    free = [np.arange(k * qu, (k + 1) * qu) for k in range(min(N, n_max))]
-    last_free_output = min(N - 1, n_max) if terminal else n_max
-    free += [n_max * qu + np.arange((k - 1) * qy, k * qy) for k in range(1, last_free_output + 1)]
-    free_rows = np.concatenate(free) if free else np.zeros(0, dtype=int)
-    return HorizonMaps(
-        N=N, plan=plan, con=con, lo=lo, hi=hi, xN=x_maps[min(N, n_max)], x_all=np.stack(x_maps), x_ref=x_ref_v, u_ref=u_ref_v,
-        free_rows=free_rows,
-    )
+        x = plant.A @ x + plant.B @ u_maps[k] + aug.Bd @ dsel
+        xs.append(x)
+    ys = [plant.C @ x + aug.Cd @ dsel for x in xs]
+    plan = np.vstack(u_maps + ys)
+    con = np.vstack([bounds.E @ u for u in u_maps] + ys[1:])
+    return np.stack(xs), plan, con
