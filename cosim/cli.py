@@ -214,9 +214,12 @@ def run(scenario: str, kind: str | None, fmu: Path | None, input_name: str | Non
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
 @click.option("--out", type=click.Path(path_type=Path), help="Folder for figures and logs (default: logs/compare-...).")
 @click.option("--no-logs", is_flag=True, help="Write figures only, no .rrd/.mcap logs.")
-@click.option("--json", "json_out", is_flag=True, help='Print {"runs": [...], "published": {...}} as JSON.')
+@click.option("--json", "json_out", is_flag=True,
+              help='Print {"runs": [...], "published": {...} or null (not the linear motor)} as JSON.')
 def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
     """Run the three controllers on SCENARIO (default: paper): Table I and Fig. 4-6.
+
+    The published figures of Table I are shown next to the runs on the paper's linear motor only.
 
     \b
     Examples:
@@ -227,15 +230,16 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
     from cosim.compare import compare as run_compare
 
     s = _load(scenario, sets)
+    published = PUBLISHED if s.builtin_plant == "linear_motor" else None  # Table I is the paper's motor's
     with _progress(f"compare {s.name}", _progress_enabled(json_out)) as progress:
         result = run_compare(s, out=out, logs=not no_logs, progress=progress)
     if json_out:
-        click.echo(json.dumps({"runs": [r.summary.to_dict() for r in result.runs], "published": PUBLISHED,
+        click.echo(json.dumps({"runs": [r.summary.to_dict() for r in result.runs], "published": published,
                                "figures": [str(p) for p in result.figures]}, allow_nan=False))
     else:
         from cosim.report import print_comparison
 
-        print_comparison(result, PUBLISHED)
+        print_comparison(result, published)
 
 
 @cli.command()

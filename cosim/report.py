@@ -66,17 +66,20 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
     console.print(table)
 
 
-def print_comparison(result, published: dict, console: Console | None = None) -> None:
+def print_comparison(result, published: dict | None, console: Console | None = None) -> None:
+    """Table I of the runs; with `published`, the paper's figures in brackets next to each."""
     console = console or _console()
     from rich import box
 
-    table = Table(title=escape(f"Table I on '{result.runs[0].summary.scenario}', published figures in [brackets]"),
-                  title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
+    scenario = result.runs[0].summary.scenario
+    title = (f"Table I on '{scenario}', published figures in [brackets]" if published is not None else
+             f"The three controllers on '{scenario}'")
+    table = Table(title=escape(title), title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
     for col in ("controller", "energy [A^2]", "RMS error", "at arrival", "motion time", "max |u|"):
         table.add_column(col, justify="left" if col == "controller" else "right")
     for r in result.runs:
         s = r.summary
-        p = published.get(s.controller, {})
+        p = (published or {}).get(s.controller, {})
         move = s.moves[0] if s.moves else None
         if s.controller == "offset-free-mpc":
             motion = "approximate"
@@ -84,15 +87,20 @@ def print_comparison(result, published: dict, console: Console | None = None) ->
             motion = "-"
         else:
             motion = "guaranteed" if not move.time_optimal else f"time-opt. {move.planned_motion_time_s:.2f} s"
+        def cell(value: str, paper: str) -> str:
+            return escape(value if published is None else f"{value} [{paper}]")
+
         table.add_row(
             s.controller,
-            escape(f"{s.energy_A2:.1f} [{p.get('energy_A2', '-')}]"),
-            escape(f"{_um(s.rms_error_m)} [{_um(p.get('rms_error_m'))}]"),
+            cell(f"{s.energy_A2:.1f}", p.get("energy_A2", "-")),
+            cell(_um(s.rms_error_m), _um(p.get("rms_error_m"))),
             _um(move.error_at_arrival_m if move else None),
-            escape(f"{motion} [{p.get('motion_time', '-')}]"),
+            cell(motion, p.get("motion_time", "-")),
             f"{s.max_abs_current_A:.2f} A",
         )
     console.print(table)
+    if published is None:
+        console.print("(no published figures: Table I of the paper is for its linear motor)")
     for path in result.figures:
         console.print(f"figure: {path}")
     for r in result.runs:

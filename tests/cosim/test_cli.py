@@ -90,6 +90,17 @@ def test_build_and_inspect(runner, tmp_path):
             assert name in shown.stdout
 
 
+def test_compare_shows_the_published_figures_for_the_paper_motor_only(runner, tmp_path):
+    flexible = invoke(runner, "compare", "flexible", "--no-logs", "--out", str(tmp_path / "f"))
+    assert flexible.exit_code == 0, flexible.stderr
+    assert not re.search(r"\[(\d|-\]|guaranteed|approx)", flexible.stdout)  # no published cells
+    assert "Table I of the paper is for its linear motor" in flexible.stdout
+    data = json.loads(invoke(runner, "compare", "flexible", "--no-logs", "--json", "--out", str(tmp_path / "j")).stdout)
+    assert data["published"] is None
+    motor = invoke(runner, "compare", "motor", "--no-logs", "--out", str(tmp_path / "m"))
+    assert "published figures in [brackets]" in motor.stdout and "[122.52]" in motor.stdout
+
+
 def test_compare_json_reproduces_table_one(runner, tmp_path):
     result = invoke(runner, "compare", "--json", "--out", str(tmp_path))
     assert result.exit_code == 0, result.stderr
