@@ -147,6 +147,10 @@ class Predictor:
         self._free, self._tail, self._pulse = free, tail, pulse
         self._Cd_d = aug.Cd @ layout.dsel
         self._steps = np.arange(n_max + 1)
+        self._lo = np.concatenate([np.tile(bounds.lo_u, n_max), np.tile(bounds.lo_y, n_max)])
+        self._hi = np.concatenate([np.tile(bounds.hi_u, n_max), np.tile(bounds.hi_y, n_max)])
+        for arr in (self._lo, self._hi):  # shared by the maps of every N
+            arr.setflags(write=False)
 
     def maps(self, N: int, terminal: bool = True) -> HorizonMaps:
         """The maps of horizon N; ``terminal``: EOMPC (the outputs from k = N on equal y_ref and are not
@@ -170,14 +174,12 @@ class Predictor:
         con_u = bounds.E @ U
         con_y = Y[1:] if bounds.F is None else bounds.F @ X[1:]
         con = np.concatenate([con_u.reshape(-1, ncol), con_y.reshape(-1, ncol)])
-        lo = np.concatenate([np.tile(bounds.lo_u, n_max), np.tile(bounds.lo_y, n_max)])
-        hi = np.concatenate([np.tile(bounds.hi_u, n_max), np.tile(bounds.hi_y, n_max)])
         qu, qy = bounds.qu, bounds.qy
         last_free_output = min(N - 1, n_max) if terminal else n_max
         # rows of E u_j, j < N, then of the outputs k = 1..last_free_output: two contiguous ranges
         free_rows = np.concatenate([np.arange(min(N, n_max) * qu), n_max * qu + np.arange(last_free_output * qy)])
         return HorizonMaps(
-            N=N, plan=plan, con=con, lo=lo, hi=hi, xN=X[min(N, n_max)], x_all=X, x_ref=self.x_ref,
+            N=N, plan=plan, con=con, lo=self._lo, hi=self._hi, xN=X[min(N, n_max)], x_all=X, x_ref=self.x_ref,
             u_ref=self.u_ref, free_rows=free_rows,
         )
 
