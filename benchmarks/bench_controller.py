@@ -21,8 +21,16 @@ import time
 
 import numpy as np
 
-from controller import (KINDS, PAPER_ESTIMATOR_GAIN, PAPER_MODEL, ControllerSettings, EstimatorSettings, Move,
-                        make_controller, reference_at)
+from controller import (
+    KINDS,
+    PAPER_ESTIMATOR_GAIN,
+    PAPER_MODEL,
+    ControllerSettings,
+    EstimatorSettings,
+    Move,
+    make_controller,
+    reference_at,
+)
 
 DT = 0.01
 DURATION = 2.5
@@ -70,9 +78,17 @@ def replay(kind: str, seed: int = 0, **overrides) -> dict:
         x = A @ x + B[:, 0] * (u + disturbance(y, direction))
         ys[k], us[k], ns[k], qps[k] = y, u, step.n, step.qps
     us_ = times / 1e3
-    return dict(median=np.median(us_), p99=np.percentile(us_, 99), max=us_.max(), energy=float(np.sum(us**2)),
-                err_1s=abs(ys[int(round(1.0 / DT))] - 0.2), rms_end=float(np.sqrt(np.mean((ys[-100:] - 0.2) ** 2))),
-                ns=ns, us=us, qps_max=int(qps.max()))
+    return dict(
+        median=np.median(us_),
+        p99=np.percentile(us_, 99),
+        max=us_.max(),
+        energy=float(np.sum(us**2)),
+        err_1s=abs(ys[int(round(1.0 / DT))] - 0.2),
+        rms_end=float(np.sqrt(np.mean((ys[-100:] - 0.2) ** 2))),
+        ns=ns,
+        us=us,
+        qps_max=int(qps.max()),
+    )
 
 
 def main() -> None:
@@ -93,11 +109,13 @@ def main() -> None:
                     best = res
             if reference is None:
                 reference = best
-            agree = (np.array_equal(best["ns"], reference["ns"]) and np.max(np.abs(best["us"] - reference["us"])) < 1e-6)
+            agree = np.array_equal(best["ns"], reference["ns"]) and np.max(np.abs(best["us"] - reference["us"])) < 1e-6
             name = f"{overrides['backend']} ({label})" if label == "prepared" else label
-            print(f"{kind:<18} {name:<44} {best['median']:8.1f} {best['p99']:8.1f} {best['max']:8.1f} "
-                  f"{best['energy']:8.2f} {best['err_1s'] * 1e3:7.3f}mm {best['rms_end'] * 1e6:6.2f}um "
-                  f"{best['qps_max']:7d}{'' if agree else '  (differs from fast!)'}")
+            print(
+                f"{kind:<18} {name:<44} {best['median']:8.1f} {best['p99']:8.1f} {best['max']:8.1f} "
+                f"{best['energy']:8.2f} {best['err_1s'] * 1e3:7.3f}mm {best['rms_end'] * 1e6:6.2f}um "
+                f"{best['qps_max']:7d}{'' if agree else '  (differs from fast!)'}"
+            )
     print("target for offset-free EOMPC (fast): median <= 20 us, p99 <= 200 us, max <= 2000 us")
     construction()
 
@@ -118,8 +136,10 @@ def construction(repeat: int = 20) -> None:
     print("-" * len(header))
     for kind in KINDS:
         for backend in ("fast", "osqp"):
-            settings = ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN) if kind != "eompc"
-                                          else EstimatorSettings(), backend=backend)
+            settings = ControllerSettings(
+                estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN) if kind != "eompc" else EstimatorSettings(),
+                backend=backend,
+            )
             times = []
             for _ in range(repeat):
                 start = time.perf_counter()
@@ -130,10 +150,21 @@ def construction(repeat: int = 20) -> None:
     planner = ctrl.planner
     horizons = range(planner.n_min, planner.n_max + 1)
     for name, build in (
-        ("maps of N = N_min..N_max: Predictor", lambda: [p.maps(N) for p in [Predictor(
-            planner.aug, planner.target, planner.layout, planner.bounds, planner.n_max)] for N in horizons]),
-        ("baseline: step-by-step per N", lambda: [stepwise_maps(
-            planner.aug, planner.target, planner.layout, planner.bounds, N, planner.n_max) for N in horizons]),
+        (
+            "maps of N = N_min..N_max: Predictor",
+            lambda: [
+                p.maps(N)
+                for p in [Predictor(planner.aug, planner.target, planner.layout, planner.bounds, planner.n_max)]
+                for N in horizons
+            ],
+        ),
+        (
+            "baseline: step-by-step per N",
+            lambda: [
+                stepwise_maps(planner.aug, planner.target, planner.layout, planner.bounds, N, planner.n_max)
+                for N in horizons
+            ],
+        ),
     ):
         times = []
         for _ in range(repeat):

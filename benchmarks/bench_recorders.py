@@ -127,7 +127,10 @@ def main() -> None:
         print(f"{'recorders':<10} {'median':>8} {'p99':>8} {'max':>9} {'mean':>8} {'cpu':>7} {'close':>9}  file sizes")
         for kinds in ((), ("rrd",), ("mcap",), ("rrd", "mcap")):
             us, close_us, cpu_us = time_run(kinds, samples, folder)
-            sizes = ", ".join(f"{p.suffix} {p.stat().st_size / 1e6:.1f} MB" for p in sorted(folder.glob(("-".join(kinds) or "none") + ".*")))
+            sizes = ", ".join(
+                f"{p.suffix} {p.stat().st_size / 1e6:.1f} MB"
+                for p in sorted(folder.glob(("-".join(kinds) or "none") + ".*"))
+            )
             print(
                 f"{'+'.join(kinds) or 'none':<10} {statistics.median(us):8.1f} {np.percentile(us, 99):8.1f} "
                 f"{us.max():9.1f} {us.mean():8.1f} {cpu_us:7.1f} {close_us:9.0f}  {sizes}"

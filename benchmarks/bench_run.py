@@ -42,8 +42,10 @@ def rtf(repeats: int, logs: list[str] | None, out: Path) -> tuple[list[float], l
 
 
 def report(label: str, values: list[float]) -> None:
-    print(f"{label:34s} median {statistics.median(values):8.1f}  min {min(values):8.1f}  max {max(values):8.1f}"
-          f"  (n = {len(values)})")
+    print(
+        f"{label:34s} median {statistics.median(values):8.1f}  min {min(values):8.1f}  max {max(values):8.1f}"
+        f"  (n = {len(values)})"
+    )
 
 
 def hour(out: Path) -> None:
@@ -71,14 +73,18 @@ def hour(out: Path) -> None:
     stop.set()
     watcher.join()
     loop_wall = result.summary.simulated_time_s / result.summary.real_time_factor
-    print(f"one simulated hour with both logs: wall {wall:.1f} s, real-time factor "
-          f"{result.summary.real_time_factor:.0f} (loop {loop_wall:.1f} s, outside it {wall - loop_wall:.1f} s)")
+    print(
+        f"one simulated hour with both logs: wall {wall:.1f} s, real-time factor "
+        f"{result.summary.real_time_factor:.0f} (loop {loop_wall:.1f} s, outside it {wall - loop_wall:.1f} s)"
+    )
     for done, mib in samples[:: max(1, len(samples) // 10)] + samples[-1:]:
         print(f"  t = {done * s.controller.model.dt:7.0f} s   RSS {mib:7.1f} MiB")
     after_warmup = [m for d, m in samples if d * s.controller.model.dt >= 300]
     print(f"  RSS growth after t = 300 s: {after_warmup[-1] - after_warmup[0]:+.1f} MiB")
-    print(f"  peak RSS: {peaks['loop']:.1f} MiB in the loop, {peaks['after']:.1f} MiB after it (closing the logs); "
-          f"{rss_mib():.1f} MiB after the run")
+    print(
+        f"  peak RSS: {peaks['loop']:.1f} MiB in the loop, {peaks['after']:.1f} MiB after it (closing the logs); "
+        f"{rss_mib():.1f} MiB after the run"
+    )
     for kind in ("rrd", "mcap"):
         path = Path(result.summary.logs[kind])
         print(f"  {kind}: {path.stat().st_size / 2**20:.1f} MiB")

@@ -50,8 +50,10 @@ def main() -> None:
             steady = statistics.median(r[0] for r in rates)
             whole = statistics.median(r[1] for r in rates)
             per_core[workers] = steady / workers
-            print(f"{workers} worker(s): steady {steady:6.1f} runs/s = {steady / workers:6.1f} runs/s/core;"
-                  f"  whole sweep() {whole:6.1f} runs/s  (median of {args.repeats} x {args.runs} runs)")
+            print(
+                f"{workers} worker(s): steady {steady:6.1f} runs/s = {steady / workers:6.1f} runs/s/core;"
+                f"  whole sweep() {whole:6.1f} runs/s  (median of {args.repeats} x {args.runs} runs)"
+            )
     first = min(per_core)
     for workers in sorted(per_core):
         if workers != first:

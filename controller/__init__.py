@@ -1,6 +1,6 @@
 """Offset-free energy-optimal MPC (Wang and Swevers) and its two baselines: pure numpy/scipy and QP solvers."""
 
-from .base import KINDS, ControlStep, Controller, make_controller
+from .base import KINDS, Controller, ControlStep, make_controller
 from .errors import (
     ControllerError,
     EstimatorError,

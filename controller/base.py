@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
 from .estimator import design_estimator
-from .model import LTIModel, augment, as_matrix
-from .eompc import EnergyOptimalPlanner
+from .model import LTIModel, as_matrix, augment
 from .mpc import OffsetFreeMPCPlanner
 from .prediction import Bounds, Layout
 from .reference import Reference
@@ -87,9 +87,15 @@ def _resolve_bounds(model: LTIModel, s: ControllerSettings) -> Bounds:
     e_is_identity = E.shape == (m, m) and np.array_equal(E, np.eye(m))
     F = None if s.F is None else as_matrix("F", s.F, (None, n))
     qy = p if F is None else F.shape[0]
-    return Bounds(E=E, lo_u=_bound_vector("u_min", s.u_min, E.shape[0]), hi_u=_bound_vector("u_max", s.u_max, E.shape[0]),
-                  F=F, lo_y=_bound_vector("y_min", s.y_min, qy), hi_y=_bound_vector("y_max", s.y_max, qy),
-                  e_is_identity=e_is_identity)
+    return Bounds(
+        E=E,
+        lo_u=_bound_vector("u_min", s.u_min, E.shape[0]),
+        hi_u=_bound_vector("u_max", s.u_max, E.shape[0]),
+        F=F,
+        lo_y=_bound_vector("y_min", s.y_min, qy),
+        hi_y=_bound_vector("y_max", s.y_max, qy),
+        e_is_identity=e_is_identity,
+    )
 
 
 class Controller:
@@ -115,12 +121,30 @@ class Controller:
         self.layout = layout
         if kind == "offset-free-mpc":
             self.planner = OffsetFreeMPCPlanner(
-                aug, self.target, layout, bounds, _weight("ru", settings.ru, model.m), _weight("qy", settings.qy, model.p),
-                settings.n_max, settings.backend, settings.warm_start, settings.rebuild_qp)
+                aug,
+                self.target,
+                layout,
+                bounds,
+                _weight("ru", settings.ru, model.m),
+                _weight("qy", settings.qy, model.p),
+                settings.n_max,
+                settings.backend,
+                settings.warm_start,
+                settings.rebuild_qp,
+            )
         else:
             self.planner = EnergyOptimalPlanner(
-                aug, self.target, layout, bounds, _weight("r", settings.r, model.m), settings.n_min, settings.n_max,
-                settings.backend, settings.warm_start, settings.rebuild_qp)
+                aug,
+                self.target,
+                layout,
+                bounds,
+                _weight("r", settings.r, model.m),
+                settings.n_min,
+                settings.n_max,
+                settings.backend,
+                settings.warm_start,
+                settings.rebuild_qp,
+            )
         na, m, p = layout.na, model.m, model.p
         self._M_est = np.zeros((na, layout.nv))
         self._M_est[:, layout.sl_x] = est.Mx
@@ -143,7 +167,7 @@ class Controller:
         x_ref, u_ref = self.target.solve(np.zeros(self.aug.nd), y0)
         v = self._v
         v[:] = 0.0
-        v[:self._n] = x_ref
+        v[: self._n] = x_ref
         v[self._sl_u] = u_ref
         v[self._sl_r] = y0
         self.planner.reset()
@@ -155,7 +179,7 @@ class Controller:
         v[self._sl_y] = y
         v[self._sl_r] = reference.y_ref
         xa = self._M_est @ v
-        v[:self._na] = xa
+        v[: self._na] = xa
         c, N, status, qps, iters = self.planner.plan(v, reference.k_star)
         m = self._m
         u = c[:m]
@@ -163,8 +187,20 @@ class Controller:
         u_ref = self._U_ref @ v
         nU = self._nU
         elapsed = time.perf_counter() - t0
-        return ControlStep(u, N, reference.k_star, status, qps, iters, elapsed, xa[:self._n], xa[self._n:], u_ref,
-                           c[:nU].reshape(self.n_max, m), c[nU:self._n_plan].reshape(self.n_max + 1, self._p))
+        return ControlStep(
+            u,
+            N,
+            reference.k_star,
+            status,
+            qps,
+            iters,
+            elapsed,
+            xa[: self._n],
+            xa[self._n :],
+            u_ref,
+            c[:nU].reshape(self.n_max, m),
+            c[nU : self._n_plan].reshape(self.n_max + 1, self._p),
+        )
 
 
 def make_controller(kind: str, model: LTIModel, settings: ControllerSettings | None = None) -> Controller:

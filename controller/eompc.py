@@ -38,12 +38,18 @@ import numpy as np
 from .errors import ModelError, SettingsError
 from .model import AugmentedModel, observability_matrix
 from .prediction import Bounds, HorizonMaps, Layout, Predictor
-from .qp import DenseQP, FEAS_TOL, OSQPProblem, kkt_refine
+from .qp import FEAS_TOL, DenseQP, OSQPProblem, kkt_refine
 from .target import TargetCalculator
 
-__all__ = ["EnergyOptimalPlanner", "STATUS_OPTIMAL", "STATUS_TIME_OPTIMAL", "STATUS_FALLBACK_TARGET",
-           "STATUS_FALLBACK_CLIPPED_TARGET",
-           "STATUS_FALLBACK_INFEASIBLE", "STATUS_FALLBACK_CLIPPED"]
+__all__ = [
+    "EnergyOptimalPlanner",
+    "STATUS_OPTIMAL",
+    "STATUS_TIME_OPTIMAL",
+    "STATUS_FALLBACK_TARGET",
+    "STATUS_FALLBACK_CLIPPED_TARGET",
+    "STATUS_FALLBACK_INFEASIBLE",
+    "STATUS_FALLBACK_CLIPPED",
+]
 
 STATUS_OPTIMAL = "optimal"
 """N = max(K*, N_min) is feasible: the requested motion time is kept with minimum energy."""
@@ -62,23 +68,54 @@ _FALLBACK_ENERGY_WEIGHT = 1e-6
 class _Horizon:
     """Everything prepared for one horizon N."""
 
-    __slots__ = ("N", "maps", "ln", "ln_bounds", "n_plan", "K", "G", "Gamma", "planV", "planU",
-                 "conV", "conU", "qp", "qp_bmap", "qp_b0u", "qp_b0l", "n_simple", "f0", "Hinv",
-                 "in_rows")
+    __slots__ = (
+        "N",
+        "maps",
+        "ln",
+        "ln_bounds",
+        "n_plan",
+        "K",
+        "G",
+        "Gamma",
+        "planV",
+        "planU",
+        "conV",
+        "conU",
+        "qp",
+        "qp_bmap",
+        "qp_b0u",
+        "qp_b0l",
+        "n_simple",
+        "f0",
+        "Hinv",
+        "in_rows",
+    )
 
 
 class EnergyOptimalPlanner:
     """Problems C and D (or A and B with ``nd = 0``) prepared for every N in [N_min, N_max]."""
 
-    def __init__(self, aug: AugmentedModel, target: TargetCalculator, layout: Layout, bounds: Bounds,
-                 R: np.ndarray, n_min: int, n_max: int, backend: str, warm_start: bool = True,
-                 rebuild: bool = False) -> None:
+    def __init__(
+        self,
+        aug: AugmentedModel,
+        target: TargetCalculator,
+        layout: Layout,
+        bounds: Bounds,
+        R: np.ndarray,
+        n_min: int,
+        n_max: int,
+        backend: str,
+        warm_start: bool = True,
+        rebuild: bool = False,
+    ) -> None:
         plant = aug.plant
         n, m = plant.n, plant.m
         O = observability_matrix(plant.A, plant.C)
         if np.linalg.matrix_rank(O) < n:
-            raise ModelError("(C, A): expected an observable pair (terminal equalities y_k = y_ref, "
-                             f"k = N..N+n-1, must fix x_N) but the observability matrix has rank {np.linalg.matrix_rank(O)} < {n}")
+            raise ModelError(
+                "(C, A): expected an observable pair (terminal equalities y_k = y_ref, "
+                f"k = N..N+n-1, must fix x_N) but the observability matrix has rank {np.linalg.matrix_rank(O)} < {n}"
+            )
         if n_min * m < n:
             raise SettingsError(
                 f"n_min: expected at least n/m = {n / m:g} samples (to reach rest from any state) but found {n_min}"
@@ -93,7 +130,7 @@ class EnergyOptimalPlanner:
         self.horizons: list[_Horizon | None] = [None] * (n_max + 1)
         self._predictor = Predictor(aug, target, layout, bounds, n_max)
         for N in range(1, n_max + 1):
-            if N >= n_min or N == n_max:
+            if n_min <= N or n_max == N:
                 self.horizons[N] = self._prepare(N)
         self._hint: int | None = None
         self._fallback_qp: DenseQP | None = None
@@ -118,8 +155,10 @@ class EnergyOptimalPlanner:
         WG = Winv @ Gamma.T
         gram = Gamma @ WG
         if np.linalg.matrix_rank(gram) < n:
-            raise ModelError(f"(A, B): expected a controllable pair (rest at any target in {N} samples) but "
-                             f"[A^(N-1) B .. B] has rank {np.linalg.matrix_rank(gram)} < {n}")
+            raise ModelError(
+                f"(A, B): expected a controllable pair (rest at any target in {N} samples) but "
+                f"[A^(N-1) B .. B] has rank {np.linalg.matrix_rank(gram)} < {n}"
+            )
         K = WG @ np.linalg.inv(gram)  # least-norm: U = K b
         h.K, h.G, h.Gamma = K, G, Gamma
         h.planV, h.planU = maps.plan[:, :nv], maps.plan[:, nv:]
@@ -143,7 +182,7 @@ class EnergyOptimalPlanner:
             n_simple = 0
         A = np.vstack([Gamma, h.conU[gen]])
         sense = np.zeros(n_simple + A.shape[0], dtype=np.int32)
-        sense[n_simple:n_simple + n] = 5
+        sense[n_simple : n_simple + n] = 5
         bmap = np.vstack([np.zeros((n_simple, nv)), G, -h.conV[gen]])
         h.qp_bmap = np.ascontiguousarray(bmap)
         h.qp_b0u = np.concatenate([np.tile(bounds.hi_u, N) if n_simple else np.zeros(0), np.zeros(n), maps.hi[gen]])
@@ -172,12 +211,12 @@ class EnergyOptimalPlanner:
     def plan(self, v: np.ndarray, k_star: int) -> tuple[np.ndarray, int, str, int, int]:
         """(plan vector [u_plan; y_plan], N, status, QPs solved, solver iterations) for sample vector v."""
         N0 = k_star if k_star > self.n_min else self.n_min
-        if N0 > self.n_max:
+        if self.n_max < N0:
             N0 = self.n_max
         if self.backend == "fast":
             h = self.horizons[N0]
             c = h.ln @ v
-            if (c[h.n_plan:] <= h.ln_bounds).all():
+            if (c[h.n_plan :] <= h.ln_bounds).all():
                 self._hint = None
                 return c, N0, STATUS_OPTIMAL, 1, 0
         return self._search(v, N0)
@@ -267,8 +306,8 @@ class EnergyOptimalPlanner:
         if self.backend == "fast":
             self.qps += 1
             c = h.ln @ v
-            if (c[h.n_plan:] <= h.ln_bounds).all():
-                return c[:h.n_plan]
+            if (c[h.n_plan :] <= h.ln_bounds).all():
+                return c[: h.n_plan]
         if self.backend == "osqp":
             U = self._probe_osqp(h, v)
             if U is not None:
@@ -337,7 +376,7 @@ class EnergyOptimalPlanner:
             H = 2.0 * (OG.T @ OG + _FALLBACK_ENERGY_WEIGHT * scale * W)
             rows = np.arange(h.conU.shape[0])
             if self.bounds.e_is_identity:
-                gen = rows[self.n_max * self.bounds.qu:]
+                gen = rows[self.n_max * self.bounds.qu :]
                 n_simple = self.n_max * self.m
             else:
                 gen, n_simple = rows, 0
@@ -346,8 +385,12 @@ class EnergyOptimalPlanner:
         OG, gen, n_simple = self._fb
         f = -2.0 * OG.T @ (self.O @ (h.G @ v))
         conV_v = h.conV[gen] @ v
-        bu = np.concatenate([np.tile(self.bounds.hi_u, self.n_max) if n_simple else np.zeros(0), h.maps.hi[gen] - conV_v])
-        bl = np.concatenate([np.tile(self.bounds.lo_u, self.n_max) if n_simple else np.zeros(0), h.maps.lo[gen] - conV_v])
+        bu = np.concatenate(
+            [np.tile(self.bounds.hi_u, self.n_max) if n_simple else np.zeros(0), h.maps.hi[gen] - conV_v]
+        )
+        bl = np.concatenate(
+            [np.tile(self.bounds.lo_u, self.n_max) if n_simple else np.zeros(0), h.maps.lo[gen] - conV_v]
+        )
         res = self._fallback_qp.solve(f, bu, bl)
         self.qps += 1
         self.iters += res.iterations

@@ -178,7 +178,9 @@ def design_estimator(aug: AugmentedModel, settings: EstimatorSettings, *, allow_
     poles = np.linalg.eigvals(M)
     poles = poles[np.lexsort((poles.imag, np.angle(poles)))]
     if np.any(np.abs(poles) >= 1.0):
-        raise EstimatorError(f"estimator poles: expected inside the unit circle but found {np.round(poles, 6).tolist()}")
+        raise EstimatorError(
+            f"estimator poles: expected inside the unit circle but found {np.round(poles, 6).tolist()}"
+        )
     for arr in (L, poles):
         arr.setflags(write=False)
     return Estimator(A=A, B=B, C=C, L=L, poles=poles, source=label)

@@ -92,7 +92,7 @@ class LTIModel:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_continuous(cls, A, B, C, dt: float, D=None) -> "LTIModel":
+    def from_continuous(cls, A, B, C, dt: float, D=None) -> LTIModel:
         """Zero-order-hold discretisation of x' = A x + B u, y = C x + D u (scipy ``cont2discrete``)."""
         cont = LTIModel(A, B, C, D, dt=dt)  # reuse the shape checks
         Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((cont.A, cont.B, cont.C, cont.D), cont.dt, method="zoh")

@@ -30,9 +30,19 @@ STATUS_MPC_FALLBACK = "fallback: bounds cannot be met, clipped unconstrained pla
 class OffsetFreeMPCPlanner:
     """Eq. (6) prepared once for horizon N_max."""
 
-    def __init__(self, aug: AugmentedModel, target: TargetCalculator, layout: Layout, bounds: Bounds,
-                 Ru: np.ndarray, Qy: np.ndarray, n_max: int, backend: str, warm_start: bool = True,
-                 rebuild: bool = False) -> None:
+    def __init__(
+        self,
+        aug: AugmentedModel,
+        target: TargetCalculator,
+        layout: Layout,
+        bounds: Bounds,
+        Ru: np.ndarray,
+        Qy: np.ndarray,
+        n_max: int,
+        backend: str,
+        warm_start: bool = True,
+        rebuild: bool = False,
+    ) -> None:
         plant = aug.plant
         n, m, p, nv = plant.n, plant.m, plant.p, layout.nv
         self.aug, self.layout, self.bounds, self.n_max, self.backend = aug, layout, bounds, n_max, backend
@@ -65,7 +75,7 @@ class OffsetFreeMPCPlanner:
         self.ln_bounds = np.concatenate([maps.hi, -maps.lo])
         rows = np.arange(conU.shape[0])
         if bounds.e_is_identity:
-            gen, n_simple = rows[n_max * bounds.qu:], nU
+            gen, n_simple = rows[n_max * bounds.qu :], nU
         else:
             gen, n_simple = rows, 0
         self.gen, self.n_simple = gen, n_simple
@@ -90,7 +100,7 @@ class OffsetFreeMPCPlanner:
         """(plan vector [u_plan; y_plan], N_max, status, QPs solved, solver iterations)."""
         if self.backend == "fast":
             c = self.ln @ v
-            if (c[self.n_plan:] <= self.ln_bounds).all():
+            if (c[self.n_plan :] <= self.ln_bounds).all():
                 return c, self.n_max, STATUS_MPC_OPTIMAL, 1, 0
         qps, iters = 0, 0
         if self.backend == "osqp":
@@ -121,6 +131,5 @@ class OffsetFreeMPCPlanner:
             return None, iters
         rows = np.arange(self.conU.shape[0])
         a_hi, a_lo = qp.active_sets(z, y, rows)
-        U = kkt_refine(self.Hinv, f, np.zeros((0, self.n_max * self.m)), np.zeros(0), self.conU,
-                       qp.l, qp.u, a_hi, a_lo)
+        U = kkt_refine(self.Hinv, f, np.zeros((0, self.n_max * self.m)), np.zeros(0), self.conU, qp.l, qp.u, a_hi, a_lo)
         return U, iters

@@ -53,7 +53,7 @@ class Layout:
 
     def selector(self, start: int, size: int) -> np.ndarray:
         S = np.zeros((size, self.nv))
-        S[:, start:start + size] = np.eye(size)
+        S[:, start : start + size] = np.eye(size)
         return S
 
     @property
@@ -122,8 +122,9 @@ class Predictor:
     Toeplitz), and the tail u_k = u_ref for k >= N, S_(k-N) u_ref with S_q = sum_(i<q) A^i B.
     """
 
-    def __init__(self, aug: AugmentedModel, target: TargetCalculator | None, layout: Layout, bounds: Bounds,
-                 n_max: int) -> None:
+    def __init__(
+        self, aug: AugmentedModel, target: TargetCalculator | None, layout: Layout, bounds: Bounds, n_max: int
+    ) -> None:
         plant = aug.plant
         n, m, nv = plant.n, plant.m, layout.nv
         self.aug, self.layout, self.bounds, self.n_max = aug, layout, bounds, n_max
@@ -179,8 +180,16 @@ class Predictor:
         # rows of E u_j, j < N, then of the outputs k = 1..last_free_output: two contiguous ranges
         free_rows = np.concatenate([np.arange(min(N, n_max) * qu), n_max * qu + np.arange(last_free_output * qy)])
         return HorizonMaps(
-            N=N, plan=plan, con=con, lo=self._lo, hi=self._hi, xN=X[min(N, n_max)], x_all=X, x_ref=self.x_ref,
-            u_ref=self.u_ref, free_rows=free_rows,
+            N=N,
+            plan=plan,
+            con=con,
+            lo=self._lo,
+            hi=self._hi,
+            xN=X[min(N, n_max)],
+            x_all=X,
+            x_ref=self.x_ref,
+            u_ref=self.u_ref,
+            free_rows=free_rows,
         )
 
 
@@ -212,7 +221,7 @@ def stepwise_maps(
     for k in range(n_max):
         Uk = np.zeros((m, ncol))
         if k < N:
-            Uk[:, nv + k * m: nv + (k + 1) * m] = np.eye(m)
+            Uk[:, nv + k * m : nv + (k + 1) * m] = np.eye(m)
         else:
             Uk[:, :nv] = u_ref
         u_maps.append(Uk)

@@ -67,8 +67,9 @@ class DenseQP:
 
     def solve(self, f: np.ndarray, bu: np.ndarray, bl: np.ndarray) -> QPResult:
         if self.rebuild:
-            x, _, flag, info = daqp.solve(self.H, f, self.A, bu, bl, self.sense, primal_tol=DAQP_PRIMAL_TOL,
-                                          iter_limit=DAQP_ITER_LIMIT)
+            x, _, flag, info = daqp.solve(
+                self.H, f, self.A, bu, bl, self.sense, primal_tol=DAQP_PRIMAL_TOL, iter_limit=DAQP_ITER_LIMIT
+            )
         else:
             if self._model is None:
                 model = daqp.Model()
@@ -119,7 +120,7 @@ def kkt_refine(
             return None
         U = Hinv @ (A_act.T @ mu - f)
     n_eq, n_hi = A_eq.shape[0], idx_hi.size
-    mu_hi, mu_lo = mu[n_eq:n_eq + n_hi], mu[n_eq + n_hi:]
+    mu_hi, mu_lo = mu[n_eq : n_eq + n_hi], mu[n_eq + n_hi :]
     scale = 1.0 + (np.abs(mu).max() if mu.size else 0.0)
     if np.any(mu_hi > 1e-9 * scale) or np.any(mu_lo < -1e-9 * scale):
         return None
@@ -146,8 +147,17 @@ class OSQPProblem:
     ``rebuild=True`` sets the solver up again at every solve (the naive baseline).
     """
 
-    def __init__(self, P: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray, *, warm_start: bool,
-                 rebuild: bool, rho: float = OSQP_RHO) -> None:
+    def __init__(
+        self,
+        P: np.ndarray,
+        A: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+        *,
+        warm_start: bool,
+        rebuild: bool,
+        rho: float = OSQP_RHO,
+    ) -> None:
         self._P_dense = np.ascontiguousarray(P)
         self.P = sp.triu(sp.csc_matrix(P), format="csc")
         self.A = sp.csc_matrix(A)
@@ -156,8 +166,16 @@ class OSQPProblem:
         self.l0, self.u0 = np.array(l, dtype=float), np.array(u, dtype=float)
         self.l, self.u = self.l0.copy(), self.u0.copy()
         self.settings = dict(
-            verbose=False, polishing=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=OSQP_MAX_ITER, rho=rho,
-            rho_is_vec=True, adaptive_rho=False, warm_starting=warm_start, check_termination=10,
+            verbose=False,
+            polishing=False,
+            eps_abs=1e-6,
+            eps_rel=1e-6,
+            max_iter=OSQP_MAX_ITER,
+            rho=rho,
+            rho_is_vec=True,
+            adaptive_rho=False,
+            warm_starting=warm_start,
+            check_termination=10,
         )
         self.rebuild = rebuild
         self._solver: osqp.OSQP | None = None
@@ -223,8 +241,8 @@ def _row_pattern(l: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 def _same_pattern(pattern, l: np.ndarray, u: np.ndarray) -> bool:
     eq0, inf0, gap0 = pattern
     eq, inf, gap = _row_pattern(l, u)
-    return (np.array_equal(eq, eq0) and np.array_equal(inf, inf0)
-            and bool(np.all(np.abs(gap - gap0) <= 1e-9 * (1.0 + np.abs(gap0)))))
-
-
-
+    return (
+        np.array_equal(eq, eq0)
+        and np.array_equal(inf, inf0)
+        and bool(np.all(np.abs(gap - gap0) <= 1e-9 * (1.0 + np.abs(gap0))))
+    )

@@ -95,7 +95,9 @@ class EstimatorSettings:
                 "kalman_q, kalman_r: expected both or neither but found "
                 f"kalman_q={self.kalman_q!r}, kalman_r={self.kalman_r!r}"
             )
-        given = [name for name, v in (("gain", self.gain), ("poles", self.poles), ("kalman", self.kalman_q)) if v is not None]
+        given = [
+            name for name, v in (("gain", self.gain), ("poles", self.poles), ("kalman", self.kalman_q)) if v is not None
+        ]
         if len(given) > 1:
             raise SettingsError(f"estimator: expected at most one of gain, poles, kalman_q/kalman_r but found {given}")
         if self.gain is not None:
@@ -108,7 +110,9 @@ class EstimatorSettings:
         if self.kalman_q is not None:
             q = _finite_array("kalman_q", self.kalman_q)
             if np.any(np.diag(np.atleast_2d(q)) < 0) if q.ndim == 2 else np.any(q < 0):
-                raise SettingsError(f"kalman_q: expected a positive semi-definite covariance but found {self.kalman_q!r}")
+                raise SettingsError(
+                    f"kalman_q: expected a positive semi-definite covariance but found {self.kalman_q!r}"
+                )
             _check_weight("kalman_r", self.kalman_r, definite=True)
 
     @property

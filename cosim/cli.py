@@ -9,13 +9,14 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Iterator
 from contextlib import contextmanager
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Iterator
 
 import click
 
+from cosim.errors import EXIT_BAD_INPUT, EXIT_FAILED, CosimError, InputError
 from cosim.scenario import KINDS
 
 # Table I of the paper, as published (SPEC section 1).
@@ -26,7 +27,7 @@ PUBLISHED = {
 }
 
 
-class UsageFailure(Exception):
+class UsageFailure(InputError):
     """Bad input from the user: exit code 2."""
 
 
@@ -40,32 +41,15 @@ def _version() -> str:
 def _classify(exc: BaseException) -> int | None:
     """Exit code for a project error, None for anything else (a bug: show it)."""
     from controller import ControllerError
-    from cosim.fmu import FmuFileError, PlantError
-    from cosim.master import RunFailed
-    from cosim.scenario import ScenarioError
+    from models import BuildError
 
-    if isinstance(exc, (UsageFailure, ScenarioError, FmuFileError, ControllerError, click.UsageError)):
-        return 2
-    from cosim.identify import ExperimentError, IdentifyError, ModelFileError
-    from cosim.recorders import LogReadError, RecorderError
-    from cosim.viewer import ViewerError
-
-    from cosim.sweep import SweepError, SweepFailed
-
-    if isinstance(exc, (IdentifyError, ModelFileError, SweepError)):
-        return 2
-    if isinstance(exc, SweepFailed):
-        return 1
-    if isinstance(exc, ExperimentError):
-        return 1
-
-    if isinstance(exc, (RunFailed, PlantError, RecorderError, LogReadError, ViewerError)):
-        return 1
-    try:
-        from models import BuildError
-    except ImportError:
-        return None
-    return 1 if isinstance(exc, BuildError) else None
+    if isinstance(exc, CosimError):
+        return exc.exit_code
+    if isinstance(exc, (ControllerError, click.UsageError)):
+        return EXIT_BAD_INPUT
+    if isinstance(exc, BuildError):
+        return EXIT_FAILED
+    return None
 
 
 class _Group(click.Group):
@@ -123,8 +107,14 @@ def _progress(label: str, enabled: bool) -> Iterator:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
         task = bar.add_task(label, total=None)
 
         def update(done: int, total: int) -> None:
@@ -170,17 +160,36 @@ def _map_variables(s, input_name, output_name, velocity_name, disturbance_name):
 @click.option("--input", "input_name", metavar="NAME", help="FMU variable of the motor current [A].")
 @click.option("--output", "output_name", metavar="NAME", help="FMU variable of the measured position [m].")
 @click.option("--velocity", "velocity_name", metavar="NAME", help="FMU velocity output to log [m/s] (optional).")
-@click.option("--disturbance", "disturbance_name", metavar="NAME",
-              help="FMU output of the acting disturbance to log [A] (optional).")
-@click.option("--model", "model_file", type=click.Path(path_type=Path),
-              help="Controller model file ([model] dt, A, B, C), e.g. from `cosim identify`.")
+@click.option(
+    "--disturbance",
+    "disturbance_name",
+    metavar="NAME",
+    help="FMU output of the acting disturbance to log [A] (optional).",
+)
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(path_type=Path),
+    help="Controller model file ([model] dt, A, B, C), e.g. from `cosim identify`.",
+)
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
 @click.option("--out", type=click.Path(path_type=Path), help="Log file stem or folder (default: logs/).")
 @click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
 @click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
-def run(scenario: str, kind: str | None, fmu: Path | None, input_name: str | None, output_name: str | None,
-        velocity_name: str | None, disturbance_name: str | None, model_file: Path | None,
-        sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
+def run(
+    scenario: str,
+    kind: str | None,
+    fmu: Path | None,
+    input_name: str | None,
+    output_name: str | None,
+    velocity_name: str | None,
+    disturbance_name: str | None,
+    model_file: Path | None,
+    sets: tuple[str, ...],
+    out: Path | None,
+    no_logs: bool,
+    json_out: bool,
+) -> None:
     """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
 
     With --fmu the scenario's plant parameters are dropped (they belong to its own plant); set the
@@ -214,8 +223,12 @@ def run(scenario: str, kind: str | None, fmu: Path | None, input_name: str | Non
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
 @click.option("--out", type=click.Path(path_type=Path), help="Folder for figures and logs (default: logs/compare-...).")
 @click.option("--no-logs", is_flag=True, help="Write figures only, no .rrd/.mcap logs.")
-@click.option("--json", "json_out", is_flag=True,
-              help='Print {"runs": [...], "published": {...} or null (not the linear motor)} as JSON.')
+@click.option(
+    "--json",
+    "json_out",
+    is_flag=True,
+    help='Print {"runs": [...], "published": {...} or null (not the linear motor)} as JSON.',
+)
 def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
     """Run the three controllers on SCENARIO (default: paper): Table I and Fig. 4-6.
 
@@ -234,8 +247,16 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
     with _progress(f"compare {s.name}", _progress_enabled(json_out)) as progress:
         result = run_compare(s, out=out, logs=not no_logs, progress=progress)
     if json_out:
-        click.echo(json.dumps({"runs": [r.summary.to_dict() for r in result.runs], "published": published,
-                               "figures": [str(p) for p in result.figures]}, allow_nan=False))
+        click.echo(
+            json.dumps(
+                {
+                    "runs": [r.summary.to_dict() for r in result.runs],
+                    "published": published,
+                    "figures": [str(p) for p in result.figures],
+                },
+                allow_nan=False,
+            )
+        )
     else:
         from cosim.report import print_comparison
 
@@ -244,18 +265,37 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
 
 @cli.command()
 @click.argument("scenario", default="paper", metavar="[SCENARIO]")
-@click.option("--vary", multiple=True, required=True, metavar="KEY=VALUES",
-              help="A grid axis: KEY=start:stop:step or KEY=v1,v2,... (repeatable).")
+@click.option(
+    "--vary",
+    multiple=True,
+    required=True,
+    metavar="KEY=VALUES",
+    help="A grid axis: KEY=start:stop:step or KEY=v1,v2,... (repeatable).",
+)
 @click.option("--seeds", type=click.IntRange(min=1), help="Noise seeds 1..K for every grid point.")
-@click.option("--controller", "controllers", multiple=True, type=click.Choice(KINDS),
-              help="Controller(s) to run (repeatable; default: the scenario's).")
+@click.option(
+    "--controller",
+    "controllers",
+    multiple=True,
+    type=click.Choice(KINDS),
+    help="Controller(s) to run (repeatable; default: the scenario's).",
+)
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key in every run.")
 @click.option("--workers", type=click.IntRange(min=1), help="Local worker processes (default: one per core).")
 @click.option("--scheduler", metavar="ADDRESS", help="Run on a Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
 @click.option("--out", type=click.Path(path_type=Path), help="Output folder (default: logs/sweep-<scenario>).")
 @click.option("--json", "json_out", is_flag=True, help="Print the result as one JSON object.")
-def sweep(scenario: str, vary: tuple[str, ...], seeds: int | None, controllers: tuple[str, ...], sets: tuple[str, ...],
-          workers: int | None, scheduler: str | None, out: Path | None, json_out: bool) -> None:
+def sweep(
+    scenario: str,
+    vary: tuple[str, ...],
+    seeds: int | None,
+    controllers: tuple[str, ...],
+    sets: tuple[str, ...],
+    workers: int | None,
+    scheduler: str | None,
+    out: Path | None,
+    json_out: bool,
+) -> None:
     """Run a grid of co-simulations: energy against motion time, robustness studies.
 
     Results go to OUT/results.csv as they arrive, with plots next to it; started again with the same
@@ -271,15 +311,37 @@ def sweep(scenario: str, vary: tuple[str, ...], seeds: int | None, controllers: 
 
     out = out or Path("logs") / f"sweep-{Path(scenario).stem}"
     with _sweep_progress(_progress_enabled(json_out)) as progress:
-        result = run_sweep(scenario, list(vary), seeds=seeds, controllers=list(controllers) or None, overrides=list(sets),
-                           workers=workers, scheduler=scheduler, out=out, progress=progress)
+        result = run_sweep(
+            scenario,
+            list(vary),
+            seeds=seeds,
+            controllers=list(controllers) or None,
+            overrides=list(sets),
+            workers=workers,
+            scheduler=scheduler,
+            out=out,
+            progress=progress,
+        )
     if json_out:
-        click.echo(json.dumps({"out": str(result.out), "table": str(result.table), "executed": result.executed,
-                               "skipped": result.skipped, "failed": result.failed,
-                               "figures": [str(p) for p in result.figures], "rows": result.rows}, default=str))
+        click.echo(
+            json.dumps(
+                {
+                    "out": str(result.out),
+                    "table": str(result.table),
+                    "executed": result.executed,
+                    "skipped": result.skipped,
+                    "failed": result.failed,
+                    "figures": [str(p) for p in result.figures],
+                    "rows": result.rows,
+                },
+                default=str,
+            )
+        )
     else:
-        click.echo(f"{len(result.rows)} runs in {result.table}: {result.executed} done now, "
-                   f"{result.skipped} already there, {result.failed} failed")
+        click.echo(
+            f"{len(result.rows)} runs in {result.table}: {result.executed} done now, "
+            f"{result.skipped} already there, {result.failed} failed"
+        )
         for path in result.figures:
             click.echo(f"figure: {path}")
 
@@ -293,8 +355,15 @@ def _sweep_progress(enabled: bool) -> Iterator:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[failed]} failed"),
-                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
+    with Progress(
+        TextColumn("sweep"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[failed]} failed"),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
         task = bar.add_task("sweep", total=None, failed=0)
 
         def update(done: int, failed: int, total: int) -> None:
@@ -328,20 +397,46 @@ POOR_FIT_PERCENT = 90.0
 @click.option("--input", "input_name", required=True, metavar="NAME", help="FMU variable of the current [A].")
 @click.option("--output", "output_name", required=True, metavar="NAME", help="FMU variable of the position [m].")
 @click.option("--order", type=click.IntRange(1, 12), default=2, show_default=True, help="Model order n.")
-@click.option("--sample-time", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
-              help="Sample time of the model [s].")
-@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="FMU parameter for the experiment (repeatable).")
+@click.option(
+    "--sample-time",
+    type=click.FloatRange(min=0, min_open=True),
+    default=0.01,
+    show_default=True,
+    help="Sample time of the model [s].",
+)
+@click.option(
+    "--set", "sets", multiple=True, metavar="NAME=VALUE", help="FMU parameter for the experiment (repeatable)."
+)
 @click.option("--integrator", is_flag=True, help="Fix one pole at z = 1 (an integrating axis).")
-@click.option("--amplitude", type=click.FloatRange(min=0, min_open=True), help="Excitation amplitude [A] (default 1.5).")
-@click.option("--clock", type=click.FloatRange(min=0, min_open=True),
-              help="Shortest hold of the PRBS excitation [s] (default 0.1; shorter to excite a resonance).")
+@click.option(
+    "--amplitude", type=click.FloatRange(min=0, min_open=True), help="Excitation amplitude [A] (default 1.5)."
+)
+@click.option(
+    "--clock",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Shortest hold of the PRBS excitation [s] (default 0.1; shorter to excite a resonance).",
+)
 @click.option("--kp", type=float, help="Gain of the stabilising position feedback [A/m] (default 30).")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Experiment length [s] (default 20).")
-@click.option("-o", "--out", type=click.Path(path_type=Path), help="Model file to write (default: <FMU name>.model.toml).")
+@click.option(
+    "-o", "--out", type=click.Path(path_type=Path), help="Model file to write (default: <FMU name>.model.toml)."
+)
 @click.option("--json", "json_out", is_flag=True, help="Print poles, DC gain and fit as JSON.")
-def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_time: float, sets: tuple[str, ...],
-             integrator: bool, amplitude: float | None, clock: float | None, kp: float | None, duration: float | None,
-             out: Path | None, json_out: bool) -> None:
+def identify(
+    fmu: Path,
+    input_name: str,
+    output_name: str,
+    order: int,
+    sample_time: float,
+    sets: tuple[str, ...],
+    integrator: bool,
+    amplitude: float | None,
+    clock: float | None,
+    kp: float | None,
+    duration: float | None,
+    out: Path | None,
+    json_out: bool,
+) -> None:
     """Identify a discrete model of FMU from an experiment on the FMU itself.
 
     The axis is excited around a stabilising position feedback, so that it stays inside its band;
@@ -357,23 +452,39 @@ def identify(fmu: Path, input_name: str, output_name: str, order: int, sample_ti
 
     parameters = _fmu_parameters(sets)
     with _progress("identifying", _progress_enabled(json_out)):
-        result = idm.identify(fmu, Mapping(input_name, output_name, None, None), order=order, dt=sample_time,
-                              parameters=parameters,
-                              settings=_identify_settings(integrator, amplitude=amplitude, clock=clock, kp=kp,
-                                                          duration=duration))
+        result = idm.identify(
+            fmu,
+            Mapping(input_name, output_name, None, None),
+            order=order,
+            dt=sample_time,
+            parameters=parameters,
+            settings=_identify_settings(integrator, amplitude=amplitude, clock=clock, kp=kp, duration=duration),
+        )
     path = idm.write_model(out or Path(f"{Path(fmu).stem}.model.toml"), result)
     if json_out:
-        click.echo(json.dumps({"model": str(path), "poles": [[p.real, p.imag] for p in result.poles],
-                               "dc_gain": result.dc_gain, "dc_gain_kind": result.dc_gain_kind,
-                               "fit_percent": result.fit_percent, "nrmse": result.nrmse}))
+        click.echo(
+            json.dumps(
+                {
+                    "model": str(path),
+                    "poles": [[p.real, p.imag] for p in result.poles],
+                    "dc_gain": result.dc_gain,
+                    "dc_gain_kind": result.dc_gain_kind,
+                    "fit_percent": result.fit_percent,
+                    "nrmse": result.nrmse,
+                }
+            )
+        )
     else:
         from cosim.report import print_identification
 
         print_identification(result, path)
     if result.fit_percent < POOR_FIT_PERCENT:
-        click.echo(f"Warning: the model fits the validation data to {result.fit_percent:.1f} % only: friction or "
-                   "another nonlinearity biases a linear fit; switch it off for the experiment if the FMU can "
-                   "(--set NAME=VALUE), or try other --amplitude and --clock", err=True)
+        click.echo(
+            f"Warning: the model fits the validation data to {result.fit_percent:.1f} % only: friction or "
+            "another nonlinearity biases a linear fit; switch it off for the experiment if the FMU can "
+            "(--set NAME=VALUE), or try other --amplitude and --clock",
+            err=True,
+        )
 
 
 def _identify_settings(integrator: bool, **options: float | None):
@@ -416,8 +527,9 @@ def inspect(fmu: Path) -> None:
 @cli.command()
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--web", is_flag=True, help="Serve the web viewer on 127.0.0.1 instead of opening a window.")
-@click.option("--port", type=click.IntRange(1, 65535), default=9090, show_default=True,
-              help="Web viewer port (with --web).")
+@click.option(
+    "--port", type=click.IntRange(1, 65535), default=9090, show_default=True, help="Web viewer port (with --web)."
+)
 def view(log: Path, web: bool, port: int) -> None:
     """Open a .rrd recording in the Rerun viewer (listening on localhost only).
 

@@ -10,7 +10,6 @@ from cosim.master import RunResult, run
 from cosim.scenario import KINDS, Scenario
 
 
-
 @dataclass(frozen=True)
 class Comparison:
     runs: list[RunResult]
@@ -32,9 +31,18 @@ def compare(scenario: Scenario, *, out: Path | None = None, logs: bool = True, p
     for i, kind in enumerate(KINDS):
         step_progress = None
         if progress is not None:
+
             def step_progress(done: int, total: int, i: int = i) -> None:
                 progress(i * total + done, len(KINDS) * total)
-        runs.append(run(scenario, kind=kind, logs=None if logs else [], out=out / f"{scenario.name}-{kind}",
-                        progress=step_progress))
+
+        runs.append(
+            run(
+                scenario,
+                kind=kind,
+                logs=None if logs else [],
+                out=out / f"{scenario.name}-{kind}",
+                progress=step_progress,
+            )
+        )
     figures = write_figures(runs, scenario, out)
     return Comparison(runs, figures, out)

@@ -13,12 +13,15 @@ import difflib
 import math
 import shutil
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
+
+from cosim.errors import FailureError, InputError
 
 STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -26,11 +29,11 @@ STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 ROLE_UNITS = {"input": "A", "position": "m", "velocity": "m/s", "disturbance": "A"}
 
 
-class PlantError(RuntimeError):
+class PlantError(FailureError):
     """The FMU failed during a run (a bad status, a NaN output)."""
 
 
-class FmuFileError(ValueError):
+class FmuFileError(InputError):
     """The file is not a usable co-simulation FMU, or its variables do not fit the mapping."""
 
 
@@ -87,9 +90,7 @@ class Plant:
         if md.fmiVersion not in ("2.0", "3.0"):
             raise FmuFileError(f"{self.path.name}: FMI version {md.fmiVersion} is not supported, expected 2.0 or 3.0")
         if md.coSimulation is None:
-            raise FmuFileError(
-                f"{self.path.name} is a Model Exchange FMU only; the master needs a co-simulation FMU"
-            )
+            raise FmuFileError(f"{self.path.name} is a Model Exchange FMU only; the master needs a co-simulation FMU")
         self.md = md
         self.fmi_version = int(md.fmiVersion[0])
         self.messages: list[str] = []
@@ -97,7 +98,11 @@ class Plant:
         self.mapping = mapping
         self._vr_u = self._resolve(mapping.input, "input", ("input",))
         outputs = [(mapping.position, "position")]
-        outputs += [(name, role) for name, role in ((mapping.velocity, "velocity"), (mapping.disturbance, "disturbance")) if name]
+        outputs += [
+            (name, role)
+            for name, role in ((mapping.velocity, "velocity"), (mapping.disturbance, "disturbance"))
+            if name
+        ]
         roles = [role for _, role in outputs]
         self._index_velocity = roles.index("velocity") if "velocity" in roles else None
         self._index_disturbance = roles.index("disturbance") if "disturbance" in roles else None
@@ -137,8 +142,11 @@ class Plant:
             raise FmuFileError(f"{self.path.name}: variable {name!r} for the {role} is {var.type}, expected a real")
         unit = var.unit or getattr(var.declaredType, "unit", None)
         if unit and unit != ROLE_UNITS[role]:
-            fitting = [f"{v.name} [{v.unit or getattr(v.declaredType, 'unit', None) or 'no unit'}]"
-                       for v in self.md.modelVariables if v.causality in causalities]
+            fitting = [
+                f"{v.name} [{v.unit or getattr(v.declaredType, 'unit', None) or 'no unit'}]"
+                for v in self.md.modelVariables
+                if v.causality in causalities
+            ]
             raise FmuFileError(
                 f"{self.path.name}: variable {name!r} for the {role} has unit {unit!r}, expected {ROLE_UNITS[role]!r} "
                 f"({'inputs' if role == 'input' else 'outputs'} it has: {', '.join(fitting) or 'none'})"
@@ -175,7 +183,9 @@ class Plant:
                 return items[value]
             if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
                 return value
-            raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}")
+            raise FmuFileError(
+                f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}"
+            )
         if kind in ("Real", "Float64", "Float32"):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected a number")
@@ -203,13 +213,22 @@ class Plant:
     def _open(self, instance_name: str, start_time: float) -> None:
         extract(str(self.path), unzipdir=self._unzipdir)
         md = self.md
-        args = dict(guid=md.guid, unzipDirectory=self._unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName=instance_name)
+        args = dict(
+            guid=md.guid,
+            unzipDirectory=self._unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
         if self.fmi_version == 2:
-            from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-            from fmpy.logging import addLoggerProxy
             from fmpy.fmi1 import calloc, free
+            from fmpy.fmi2 import (
+                FMU2Slave,
+                fmi2CallbackAllocateMemoryTYPE,
+                fmi2CallbackFreeMemoryTYPE,
+                fmi2CallbackFunctions,
+                fmi2CallbackLoggerTYPE,
+            )
+            from fmpy.logging import addLoggerProxy
 
             self._fmu = FMU2Slave(**args)
             callbacks = fmi2CallbackFunctions()
@@ -224,8 +243,12 @@ class Plant:
             from fmpy.fmi3 import FMU3Slave
 
             self._fmu = FMU3Slave(**args)
-            self._call("fmi3InstantiateCoSimulation", lambda: self._fmu.instantiate(
-                loggingOn=True, logMessage=lambda env, status, cat, msg: self._log(status, cat, msg)))
+            self._call(
+                "fmi3InstantiateCoSimulation",
+                lambda: self._fmu.instantiate(
+                    loggingOn=True, logMessage=lambda env, status, cat, msg: self._log(status, cat, msg)
+                ),
+            )
         self._initialise(start_time)
         self._prepare_hot_path()
 
@@ -258,13 +281,25 @@ class Plant:
     def _set(self, var: Any, value: Any) -> None:
         fmu, vr, v = self._fmu, [var.valueReference], value
         if self.fmi_version == 2:
-            setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
-                      "Boolean": fmu.setBoolean, "String": fmu.setString}[var.type]
-            self._call(f"fmi2Set{var.type if var.type != 'Enumeration' else 'Integer'}({var.name}={value!r})",
-                       lambda: setter(vr, [v]))
+            setter = {
+                "Real": fmu.setReal,
+                "Integer": fmu.setInteger,
+                "Enumeration": fmu.setInteger,
+                "Boolean": fmu.setBoolean,
+                "String": fmu.setString,
+            }[var.type]
+            self._call(
+                f"fmi2Set{var.type if var.type != 'Enumeration' else 'Integer'}({var.name}={value!r})",
+                lambda: setter(vr, [v]),
+            )
         else:
-            setter_name = {"Float64": "setFloat64", "Float32": "setFloat32", "Enumeration": "setInt64",
-                           "Boolean": "setBoolean", "String": "setString"}.get(var.type, f"set{var.type}")
+            setter_name = {
+                "Float64": "setFloat64",
+                "Float32": "setFloat32",
+                "Enumeration": "setInt64",
+                "Boolean": "setBoolean",
+                "String": "setString",
+            }.get(var.type, f"set{var.type}")
             self._call(f"fmi3{setter_name[3:]}({var.name}={value!r})", lambda: getattr(fmu, setter_name)(vr, [v]))
 
     def _prepare_hot_path(self) -> None:
@@ -317,9 +352,7 @@ class Plant:
         values = self._values
         position = values[0]
         if not math.isfinite(position):
-            raise PlantError(
-                f"{self.path.name}: output {self.mapping.position!r} is {position} at t = {self.time:g} s"
-            )
+            raise PlantError(f"{self.path.name}: output {self.mapping.position!r} is {position} at t = {self.time:g} s")
         iv, id_ = self._index_velocity, self._index_disturbance
         return Outputs(position, math.nan if iv is None else values[iv], math.nan if id_ is None else values[id_])
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ import scipy.optimize
 import scipy.signal
 
 import controller as ctl
+from cosim.errors import FailureError, InputError
 from cosim.fmu import Mapping, Plant
 
 __all__ = [
@@ -49,15 +50,15 @@ __all__ = [
 ]
 
 
-class IdentifyError(ValueError):
+class IdentifyError(InputError):
     """An identification that cannot be done as asked: a bad order, setting or too little data."""
 
 
-class ExperimentError(RuntimeError):
+class ExperimentError(FailureError):
     """The identification experiment failed on the FMU, e.g. the axis left its position band."""
 
 
-class ModelFileError(ValueError):
+class ModelFileError(InputError):
     """A model file that cannot be read or is not a valid model; the message names the key."""
 
 
@@ -165,9 +166,22 @@ def identify(
     for arr in (t, u, y, e, y_sim, poles):
         arr.setflags(write=False)
     return Identification(
-        model=model, poles=poles, dc_gain=dc_gain, dc_gain_kind=kind, nrmse=nrmse,
-        fit_percent=100.0 * (1.0 - nrmse), t=t, u=u, y=y, excitation=e, validation_start=n_est,
-        y_simulated=y_sim, fmu=str(fmu), order=order, parameters=parameters, settings=settings,
+        model=model,
+        poles=poles,
+        dc_gain=dc_gain,
+        dc_gain_kind=kind,
+        nrmse=nrmse,
+        fit_percent=100.0 * (1.0 - nrmse),
+        t=t,
+        u=u,
+        y=y,
+        excitation=e,
+        validation_start=n_est,
+        y_simulated=y_sim,
+        fmu=str(fmu),
+        order=order,
+        parameters=parameters,
+        settings=settings,
     )
 
 
@@ -244,13 +258,13 @@ def fit(u: np.ndarray, y: np.ndarray, *, order: int, dt: float, integrator: bool
     a0, b0 = _arx(u, target, n_den, n)
 
     def residuals(theta: np.ndarray) -> np.ndarray:
-        num, den = np.concatenate(([0.0], theta[n_den:n_den + n])), np.concatenate(([1.0], theta[:n_den]))
+        num, den = np.concatenate(([0.0], theta[n_den : n_den + n])), np.concatenate(([1.0], theta[:n_den]))
         # lfilter's state is that of the transposed direct form II, an observable canonical form
-        return scipy.signal.lfilter(num, den, u, zi=theta[n_den + n:])[0] - target
+        return scipy.signal.lfilter(num, den, u, zi=theta[n_den + n :])[0] - target
 
     theta0 = np.concatenate((a0, b0, np.zeros(n)))
     theta = scipy.optimize.least_squares(residuals, theta0, x_scale="jac", method="trf").x
-    num, den = np.concatenate(([0.0], theta[n_den:n_den + n])), np.concatenate(([1.0], theta[:n_den]))
+    num, den = np.concatenate(([0.0], theta[n_den : n_den + n])), np.concatenate(([1.0], theta[:n_den]))
     if integrator:
         den = np.convolve(den, [1.0, -1.0])
     return _realise(num, den, dt)
@@ -260,7 +274,7 @@ def _arx(u: np.ndarray, y: np.ndarray, na: int, nb: int) -> tuple[np.ndarray, np
     """Least-squares y[k] = -a1 y[k-1] - ... - a_na y[k-na] + b1 u[k-1] + ... + b_nb u[k-nb]."""
     lag = max(na, nb)
     rows = range(lag, len(y))
-    phi = np.array([np.concatenate((-y[k - na:k][::-1], u[k - nb:k][::-1])) for k in rows])
+    phi = np.array([np.concatenate((-y[k - na : k][::-1], u[k - nb : k][::-1])) for k in rows])
     theta, *_ = scipy.linalg.lstsq(phi, y[lag:])
     return theta[:na], theta[na:]
 
@@ -348,7 +362,7 @@ def write_model(path: Path, identification: Identification) -> Path:
         "",
         "[identification]  # informational: how the model was obtained",
         f"fmu = {_toml_value(str(result.fmu))}",
-        f"date = {_toml_value(datetime.now(timezone.utc).isoformat(timespec='seconds'))}",
+        f"date = {_toml_value(datetime.now(UTC).isoformat(timespec='seconds'))}",
         f"order = {result.order}",
         f"poles_real = {_toml_value(result.poles.real.tolist())}",
         f"poles_imag = {_toml_value(result.poles.imag.tolist())}",

@@ -11,16 +11,17 @@ import math
 import signal
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
 import controller as ctl
 from cosim import fmu as fmu_mod
+from cosim.errors import FailureError
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario
 from cosim.signals import RunInfo, Signals
@@ -30,12 +31,21 @@ Progress = Callable[[int, int], None]
 
 # Arrays the loop fills, one value per sample; the summary and the comparison plots read them.
 _ARRAYS = (
-    "t", "position_ref", "position_measured", "position_true", "current", "disturbance_acting",
-    "disturbance_estimate", "horizon", "k_star", "qps", "controller_time_s",
+    "t",
+    "position_ref",
+    "position_measured",
+    "position_true",
+    "current",
+    "disturbance_acting",
+    "disturbance_estimate",
+    "horizon",
+    "k_star",
+    "qps",
+    "controller_time_s",
 )
 
 
-class RunFailed(RuntimeError):
+class RunFailed(FailureError):
     """A run that stopped before its end; `summary` covers the samples done, logs are finalised."""
 
     def __init__(self, message: str, summary: RunSummary) -> None:
@@ -74,8 +84,16 @@ def build_controller(scenario: Scenario, kind: str | None = None) -> ctl.Control
     )
     extra = {} if c.backend is None else {"backend": c.backend}
     settings = ctl.ControllerSettings(
-        n_max=c.n_max, n_min=c.n_min, u_min=c.u_min, u_max=c.u_max, y_min=c.y_min, y_max=c.y_max,
-        ru=c.ru, qy=c.qy, estimator=estimator, **extra,
+        n_max=c.n_max,
+        n_min=c.n_min,
+        u_min=c.u_min,
+        u_max=c.u_max,
+        y_min=c.y_min,
+        y_max=c.y_max,
+        ru=c.ru,
+        qy=c.qy,
+        estimator=estimator,
+        **extra,
     )
     return ctl.make_controller(c.kind, model, settings)
 
@@ -132,7 +150,9 @@ def run(
         start = time.perf_counter()
         try:
             with _StopRequest().installed() as stop:
-                _loop(plant, controller, moves, noise, arrays, recorders, (settings.u_min, settings.u_max), progress, stop)
+                _loop(
+                    plant, controller, moves, noise, arrays, recorders, (settings.u_min, settings.u_max), progress, stop
+                )
         except KeyboardInterrupt:
             error = f"interrupted at t = {_samples_done(arrays) * dt:g} s"
         except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
@@ -143,10 +163,20 @@ def run(
         finally:
             wall = time.perf_counter() - start
             summary = summarize(
-                scenario=scenario.name, controller=kind, fmu=str(path), dt=dt, n_min=settings.n_min,
-                moves=moves, arrays=arrays, steps=steps if error is None else _samples_done(arrays),
-                settle_band=scenario.summary.settle_band, rms_window=scenario.summary.rms_window,
-                wall_time_s=wall, status="ok" if error is None else "failed", error=error, logs=log_paths,
+                scenario=scenario.name,
+                controller=kind,
+                fmu=str(path),
+                dt=dt,
+                n_min=settings.n_min,
+                moves=moves,
+                arrays=arrays,
+                steps=steps if error is None else _samples_done(arrays),
+                settle_band=scenario.summary.settle_band,
+                rms_window=scenario.summary.rms_window,
+                wall_time_s=wall,
+                status="ok" if error is None else "failed",
+                error=error,
+                logs=log_paths,
             )
             closing_error = _finalise(recorders, summary)
     if summary.status != "ok":
@@ -288,12 +318,26 @@ def _loop(
         a["current"][k] = u  # last: a filled `current` marks the sample as done
         if recorders:
             signals = Signals(
-                t=t, position_ref=y_ref, position_measured=y, position_true=out.position, velocity=out.velocity,
-                current=u, current_min=u_min, current_max=u_max, disturbance_acting=out.disturbance,
-                disturbance_estimate=d_hat, current_target=float(step.u_ref[0]),
-                horizon=step.n, k_star=step.k_star, motion_time_remaining=step.k_star * dt,
-                solve_time_s=elapsed, qps=step.qps, iterations=step.iterations, status=step.status,
-                plan_position=step.y_plan[:, 0], plan_current=step.u_plan[:, 0],
+                t=t,
+                position_ref=y_ref,
+                position_measured=y,
+                position_true=out.position,
+                velocity=out.velocity,
+                current=u,
+                current_min=u_min,
+                current_max=u_max,
+                disturbance_acting=out.disturbance,
+                disturbance_estimate=d_hat,
+                current_target=float(step.u_ref[0]),
+                horizon=step.n,
+                k_star=step.k_star,
+                motion_time_remaining=step.k_star * dt,
+                solve_time_s=elapsed,
+                qps=step.qps,
+                iterations=step.iterations,
+                status=step.status,
+                plan_position=step.y_plan[:, 0],
+                plan_current=step.u_plan[:, 0],
             )
             for recorder in recorders:
                 recorder.sample(t, signals)

@@ -17,8 +17,12 @@ STYLE = {  # the paper's line styles
 
 def write_figures(runs, scenario, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    bounds = sorted({(scenario.controller_for(r.summary.controller).u_min,
-                      scenario.controller_for(r.summary.controller).u_max) for r in runs})
+    bounds = sorted(
+        {
+            (scenario.controller_for(r.summary.controller).u_min, scenario.controller_for(r.summary.controller).u_max)
+            for r in runs
+        }
+    )
     paths = [_fig4(runs, out / "fig4-motion.png", bounds)]
     with_estimate = [r for r in runs if np.isfinite(r.arrays["disturbance_estimate"]).any()]
     if with_estimate:
@@ -62,13 +66,20 @@ def _fig4(runs, path: Path, bounds: list[tuple[float, float]]) -> Path:
 def _fig_disturbance(runs, path: Path, t_from: float | None) -> Path:
     fig = Figure(figsize=(8, 3.8), constrained_layout=True)
     ax = fig.subplots()
+
     def shown(a):
         return np.ones_like(a["t"], bool) if t_from is None else a["t"] >= t_from
 
     a0 = runs[0].arrays
     if np.isfinite(a0["disturbance_acting"]).any():
-        ax.step(a0["t"][shown(a0)], a0["disturbance_acting"][shown(a0)], where="post", color="0.5", lw=1,
-                label=f"acting ({STYLE[runs[0].summary.controller]['label']} run)")
+        ax.step(
+            a0["t"][shown(a0)],
+            a0["disturbance_acting"][shown(a0)],
+            where="post",
+            color="0.5",
+            lw=1,
+            label=f"acting ({STYLE[runs[0].summary.controller]['label']} run)",
+        )
     for r in runs:
         a = r.arrays
         ax.plot(a["t"][shown(a)], a["disturbance_estimate"][shown(a)], **STYLE[r.summary.controller])

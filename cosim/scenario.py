@@ -17,12 +17,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from cosim.errors import InputError
+
 BUILTIN_FMU_PREFIX = "builtin:"
 BUILTIN_SCENARIOS = ("motor", "paper", "flexible")
 DEFAULT_SCENARIO = "motor"
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario that cannot be read or is not valid; the message names the key and line."""
 
 
@@ -182,9 +184,12 @@ def load(
     lines = _KeyLines(text, keys)
     scenario = _build(Scenario, data, (), lines, origin)
     controller = _with_model_file(scenario.controller, data.get("controller", {}), base_dir, lines, origin)
-    tuned = {kind: _with_model_file(c, _merge(data.get("controller", {}), data["controller"]["by_kind"][kind]),
-                                    base_dir, lines, origin)
-             for kind, c in _tuned(data.get("controller", {}), scenario.controller.by_kind, lines, origin).items()}
+    tuned = {
+        kind: _with_model_file(
+            c, _merge(data.get("controller", {}), data["controller"]["by_kind"][kind]), base_dir, lines, origin
+        )
+        for kind, c in _tuned(data.get("controller", {}), scenario.controller.by_kind, lines, origin).items()
+    }
     scenario = replace(scenario, controller=controller, source=text, base_dir=base_dir, tuned=tuned)
     _check(scenario, lines, origin)
     return scenario
@@ -223,8 +228,9 @@ def _check_model(m: Model, path: tuple[str, ...], lines: _KeyLines, origin: str)
     for key in ("A", "B", "C"):
         rows = getattr(m, key)
         if not rows or len({len(row) for row in rows}) != 1 or not rows[0]:
-            raise ScenarioError(f"{_where((*path, key), lines, origin)}: expected a matrix (rows of equal length), "
-                                f"found {rows}")
+            raise ScenarioError(
+                f"{_where((*path, key), lines, origin)}: expected a matrix (rows of equal length), found {rows}"
+            )
 
 
 def _with_model_file(c: Controller, raw: dict, base_dir: Path | None, lines: _KeyLines, origin: str) -> Controller:
@@ -232,13 +238,17 @@ def _with_model_file(c: Controller, raw: dict, base_dir: Path | None, lines: _Ke
         return c
     given = [key for key in ("dt", "A", "B", "C") if key in raw.get("model", {})]
     if given:
-        raise ScenarioError(f"{_where(('controller', 'model', given[0]), lines, origin)}: "
-                            f"give either controller.model.file or the matrices, not both")
+        raise ScenarioError(
+            f"{_where(('controller', 'model', given[0]), lines, origin)}: "
+            f"give either controller.model.file or the matrices, not both"
+        )
     path = Path(c.model.file).expanduser()
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
     if not path.is_file():
-        raise ScenarioError(f"{_where(('controller', 'model', 'file'), lines, origin)}: model file {str(path)!r} does not exist")
+        raise ScenarioError(
+            f"{_where(('controller', 'model', 'file'), lines, origin)}: model file {str(path)!r} does not exist"
+        )
     return replace(c, model=replace(load_model(path), file=str(path)))
 
 
@@ -253,8 +263,9 @@ def _tuned(base: dict, by_kind: dict, lines: _KeyLines, origin: str) -> dict[str
     for kind, table in by_kind.items():
         path = ("controller", "by_kind", kind)
         if kind not in KINDS:
-            raise ScenarioError(f"{_where(path, lines, origin)}: unknown controller kind {kind!r}, "
-                                f"expected one of {', '.join(KINDS)}")
+            raise ScenarioError(
+                f"{_where(path, lines, origin)}: unknown controller kind {kind!r}, expected one of {', '.join(KINDS)}"
+            )
         if not isinstance(table, dict):
             raise ScenarioError(f"{_where(path, lines, origin)}: expected a table, found {_describe(table)}")
         for key in ("kind", "by_kind"):
@@ -432,7 +443,9 @@ def _convert(tp: Any, value: Any, path: tuple[str, ...], lines: _KeyLines, origi
         return value
     if tp is bool or tp is str:
         if not isinstance(value, tp):
-            raise ScenarioError(f"{where}: expected {'true or false' if tp is bool else 'a string'}, found {_describe(value)}")
+            raise ScenarioError(
+                f"{where}: expected {'true or false' if tp is bool else 'a string'}, found {_describe(value)}"
+            )
         return value
     raise TypeError(f"unsupported schema type {_type_name(tp)} at {where}")
 
@@ -482,5 +495,7 @@ def _check(s: Scenario, lines: _KeyLines, origin: str) -> None:
             fail(f"{prefix}.y_max", f"expected y_min < y_max, found {c.y_min} and {c.y_max}")
         for i, move in enumerate(s.moves):
             if not c.y_min <= move.target <= c.y_max:
-                fail(f"moves.{i}.target",
-                     f"target {move.target} m is outside the position bounds [{c.y_min}, {c.y_max}] m")
+                fail(
+                    f"moves.{i}.target",
+                    f"target {move.target} m is outside the position bounds [{c.y_min}, {c.y_max}] m",
+                )

@@ -143,7 +143,9 @@ def summarize(
             if time_optimal:
                 planned = max(planned, float(np.max(t[idx][extended] + n[extended] * dt) - move.request_time))
         move_summaries.append(
-            MoveSummary(move.request_time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal)
+            MoveSummary(
+                move.request_time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal
+            )
         )
 
     d_hat = a["disturbance_estimate"]

@@ -28,12 +28,14 @@ import os
 import re
 import threading
 import tomllib
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, fields
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Sequence
+from typing import Any
 
 from cosim import scenario as scenario_mod
+from cosim.errors import FailureError, InputError
 from cosim.scenario import KINDS, Scenario, ScenarioError
 from cosim.summary import MoveSummary, RunSummary, Timing
 
@@ -43,18 +45,23 @@ RESULTS = "results.csv"
 MANIFEST = "sweep.json"
 MOTION_TIME_KEY = "moves.0.motion_time"
 # Columns that change from one execution to the next (wall-clock measurements).
-TIMING_COLUMNS = ("controller_time_s_median", "controller_time_s_p99", "controller_time_s_max",
-                  "real_time_factor", "wall_time_s")
+TIMING_COLUMNS = (
+    "controller_time_s_median",
+    "controller_time_s_p99",
+    "controller_time_s_max",
+    "real_time_factor",
+    "wall_time_s",
+)
 _ID_COLUMNS = ("run_id", "controller", "seed", "status", "error")
 # Fields of the summary that are columns already, or not figures of the run.
 _NOT_FIGURES = {"scenario", "controller", "fmu", "status", "error", "logs"}
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """A sweep that cannot start: a bad --vary item, or an output folder of another sweep."""
 
 
-class SweepFailed(RuntimeError):
+class SweepFailed(FailureError):
     """The sweep stopped (a worker process died); the rows written so far stay, start it again to resume."""
 
 
@@ -83,8 +90,10 @@ def parse_vary(item: str) -> Axis:
     key, sep, raw = item.partition("=")
     key, raw = key.strip(), raw.strip()
     if not sep or not key or not raw:
-        raise SweepError(f"bad --vary {item!r}: expected key=start:stop:step or key=v1,v2,... "
-                         f"for example moves.0.motion_time=0.15:1.0:0.05")
+        raise SweepError(
+            f"bad --vary {item!r}: expected key=start:stop:step or key=v1,v2,... "
+            f"for example moves.0.motion_time=0.15:1.0:0.05"
+        )
     parts = raw.split(":")
     if len(parts) > 1 and all(_number(p) is not None for p in parts):
         if len(parts) != 3:
@@ -110,8 +119,10 @@ def _number(text: str) -> Decimal | None:
 def _range(item: str, start_text: str, stop_text: str, step_text: str) -> tuple[Any, ...]:
     start, stop, step = (_number(t) for t in (start_text, stop_text, step_text))
     if step == 0 or (stop - start) * step < 0:
-        raise SweepError(f"bad --vary {item!r}: the step {step_text.strip()} does not lead from "
-                         f"{start_text.strip()} to {stop_text.strip()}")
+        raise SweepError(
+            f"bad --vary {item!r}: the step {step_text.strip()} does not lead from "
+            f"{start_text.strip()} to {stop_text.strip()}"
+        )
     # Decimal arithmetic is exact on the numbers as written; the tolerance keeps a stop that is a
     # whole number of steps away (to 1e-9 of a step) inside the range.
     count = int((stop - start) / step + Decimal("1e-9")) + 1
@@ -140,7 +151,9 @@ def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float)):
-        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+        return (
+            repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+        )
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, (list, tuple)):
@@ -316,8 +329,9 @@ class _LocalExecutor:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_init_local_worker)
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_local_worker
+        )
 
     def run(self, tasks: Iterable[_Task]) -> Iterator[_Outcome]:
         from concurrent.futures import as_completed
@@ -328,8 +342,10 @@ class _LocalExecutor:
             for future in as_completed(futures):
                 yield future.result()
         except BrokenProcessPool as exc:
-            raise SweepFailed(f"a worker process died ({exc}); the rows written so far are kept, "
-                              "start the sweep again with the same output folder to continue") from None
+            raise SweepFailed(
+                f"a worker process died ({exc}); the rows written so far are kept, "
+                "start the sweep again with the same output folder to continue"
+            ) from None
         finally:
             for future in futures:
                 future.cancel()
@@ -479,8 +495,10 @@ def _check_manifest(out: Path, scenario: Scenario, name: str) -> None:
     if path.exists():
         recorded = json.loads(path.read_text(encoding="utf-8"))
         if recorded.get("scenario_sha256") != digest:
-            raise SweepError(f"{out} holds a sweep of another scenario ({recorded.get('scenario')!r}, a different "
-                             f"text); choose another output folder")
+            raise SweepError(
+                f"{out} holds a sweep of another scenario ({recorded.get('scenario')!r}, a different "
+                f"text); choose another output folder"
+            )
         return
     path.write_text(json.dumps({"scenario": name, "scenario_sha256": digest}, indent=2) + "\n", encoding="utf-8")
 
@@ -538,8 +556,17 @@ def sweep(
             try:
                 for outcome in executor.run(_Task(r.run_id, r.scenario, r.controller) for r in todo):
                     run = by_id[outcome.run_id]
-                    table.append({"run_id": run.run_id, **run.varied, "controller": run.controller, "seed": run.seed,
-                                  "status": outcome.status, "error": outcome.error, **outcome.figures})
+                    table.append(
+                        {
+                            "run_id": run.run_id,
+                            **run.varied,
+                            "controller": run.controller,
+                            "seed": run.seed,
+                            "status": outcome.status,
+                            "error": outcome.error,
+                            **outcome.figures,
+                        }
+                    )
                     done += 1
                     failed += outcome.status != "ok"
                     if progress is not None:
@@ -549,15 +576,24 @@ def sweep(
     finally:
         table.close()
     rows = [table.done[r.run_id] for r in runs]
-    return SweepResult(out, table.path, rows, done, len(runs) - len(todo),
-                       sum(r["status"] != "ok" for r in rows), write_figures(rows, axes, out))
+    return SweepResult(
+        out,
+        table.path,
+        rows,
+        done,
+        len(runs) - len(todo),
+        sum(r["status"] != "ok" for r in rows),
+        write_figures(rows, axes, out),
+    )
 
 
 def _build_plants(runs: list[Run]) -> None:
     """Build each built-in FMU once here, so that the workers do not all build it at the same time."""
     from cosim import master
 
-    plants = {(r.scenario.plant.fmu, r.scenario.plant.fmi_version): r.scenario for r in runs if r.scenario.builtin_plant}
+    plants = {
+        (r.scenario.plant.fmu, r.scenario.plant.fmi_version): r.scenario for r in runs if r.scenario.builtin_plant
+    }
     for scenario in plants.values():
         master.plant_path(scenario)
 
@@ -571,7 +607,11 @@ def time_optimal_limit(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
     motion time they achieved (the controller moved as fast as the current bound allows)."""
     limits: dict[str, list[float]] = {}
     for row in rows:
-        if row["status"] == "ok" and row.get("move0_time_optimal") and row.get("move0_planned_motion_time_s") is not None:
+        if (
+            row["status"] == "ok"
+            and row.get("move0_time_optimal")
+            and row.get("move0_planned_motion_time_s") is not None
+        ):
             limits.setdefault(row["controller"], []).append(row["move0_planned_motion_time_s"])
     return {kind: min(values) for kind, values in limits.items()}
 
@@ -599,13 +639,25 @@ def write_figures(rows: Sequence[dict[str, Any]], axes: Sequence[Axis], out: Pat
             ax.plot(times, medians, marker="o", markersize=4, **style)
             fast = [r for r in mine if r.get("move0_time_optimal")]
             if fast:
-                ax.plot([r[MOTION_TIME_KEY] for r in fast], [r["energy_A2"] for r in fast], "x", color="k",
-                        markersize=7, label="became time-optimal" if kind == next(iter(limits)) else None)
+                ax.plot(
+                    [r[MOTION_TIME_KEY] for r in fast],
+                    [r["energy_A2"] for r in fast],
+                    "x",
+                    color="k",
+                    markersize=7,
+                    label="became time-optimal" if kind == next(iter(limits)) else None,
+                )
         for i, limit in enumerate(sorted(set(limits.values()))):
             ax.axvline(limit, color="k", linestyle=":", linewidth=1)
             names = ", ".join(STYLE.get(k, {}).get("label", k) for k, v in limits.items() if v == limit)
-            ax.annotate(f"shortest feasible {limit:.3g} s ({names})", (limit, 1), xycoords=("data", "axes fraction"),
-                        xytext=(3, -12 - 11 * i), textcoords="offset points", fontsize=8)
+            ax.annotate(
+                f"shortest feasible {limit:.3g} s ({names})",
+                (limit, 1),
+                xycoords=("data", "axes fraction"),
+                xytext=(3, -12 - 11 * i),
+                textcoords="offset points",
+                fontsize=8,
+            )
         ax.set_xlabel("requested motion time [s]")
         ax.set_ylabel("energy sum u^2 [A^2]")
         ax.set_yscale("log")
@@ -615,7 +667,10 @@ def write_figures(rows: Sequence[dict[str, Any]], axes: Sequence[Axis], out: Pat
     else:
         fig = Figure(figsize=(9, 4), constrained_layout=True)
         panels = fig.subplots(1, 2)
-        for ax, column, label in ((panels[0], "rms_error_m", "RMS error [m]"), (panels[1], "energy_A2", "energy [A^2]")):
+        for ax, column, label in (
+            (panels[0], "rms_error_m", "RMS error [m]"),
+            (panels[1], "energy_A2", "energy [A^2]"),
+        ):
             data = [[r[column] for r in ok if r["controller"] == kind and r[column] is not None] for kind in kinds]
             ax.boxplot(data, tick_labels=[STYLE.get(k, {}).get("label", k) for k in kinds])
             ax.set_ylabel(label)

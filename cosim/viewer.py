@@ -24,10 +24,12 @@ import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
 
+from cosim.errors import FailureError
+
 LOOPBACK = "127.0.0.1"
 
 
-class ViewerError(RuntimeError):
+class ViewerError(FailureError):
     """The viewer cannot be started (no display, no rerun command, a port taken, a missing file)."""
 
 
@@ -58,7 +60,9 @@ def rerun_env() -> dict[str, str]:
     if _CONFIG_HOME is None:
         folder = Path(tempfile.mkdtemp(prefix="cosim-rerun-config-"))
         env = {**os.environ, "XDG_CONFIG_HOME": str(folder)}
-        result = subprocess.run([*rerun_command(), "analytics", "disable"], env=env, capture_output=True, text=True, timeout=60)
+        result = subprocess.run(
+            [*rerun_command(), "analytics", "disable"], env=env, capture_output=True, text=True, timeout=60
+        )
         if result.returncode != 0 or not (folder / "rerun" / "analytics.json").is_file():
             raise ViewerError(f"`rerun analytics disable` failed ({result.returncode}): {result.stderr.strip()}")
         _CONFIG_HOME = folder
@@ -127,13 +131,19 @@ def serve_web(path: Path, port: int | None = None, ws_port: int | None = None, t
         str(ws_port),
     ]
     with open(log, "wb") as out:
-        process = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=rerun_env())
+        process = subprocess.Popen(
+            command, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=rerun_env()
+        )
     grpc_url = f"rerun+http://{LOOPBACK}:{ws_port}/proxy"
-    viewer = WebViewer(process, f"http://{LOOPBACK}:{port}/?url={urllib.parse.quote(grpc_url, safe='')}", port, ws_port, log)
+    viewer = WebViewer(
+        process, f"http://{LOOPBACK}:{port}/?url={urllib.parse.quote(grpc_url, safe='')}", port, ws_port, log
+    )
     deadline = time.monotonic() + timeout_s
     while True:
         if process.poll() is not None:
-            raise ViewerError(f"rerun --serve-web exited with {process.returncode}: {log.read_text(errors='replace')[-2000:]}")
+            raise ViewerError(
+                f"rerun --serve-web exited with {process.returncode}: {log.read_text(errors='replace')[-2000:]}"
+            )
         try:
             with urllib.request.urlopen(f"http://{LOOPBACK}:{port}/", timeout=2) as response:
                 if response.status == 200:
@@ -172,7 +182,9 @@ def serve_forever(path: Path, port: int | None = None, ws_port: int | None = Non
         echo(f"Web viewer of {path} at {viewer.url} (127.0.0.1 only; Ctrl-C to stop)")
         returncode = viewer.process.wait()
         if returncode != 0:
-            raise ViewerError(f"the web viewer exited with {returncode}: {viewer.log.read_text(errors='replace')[-2000:]}")
+            raise ViewerError(
+                f"the web viewer exited with {returncode}: {viewer.log.read_text(errors='replace')[-2000:]}"
+            )
     except KeyboardInterrupt:
         echo("Stopping the web viewer")
     finally:

@@ -57,7 +57,11 @@ def source_files(plant: str = "linear_motor", fmi_version: int = 2) -> list[Path
     """Every file the FMU is built from (an FMU older than any of them is rebuilt)."""
     _check_arguments(plant, fmi_version)
     plant_dir = _PACKAGE / plant
-    files = [p for p in sorted(plant_dir.iterdir()) if p.suffix in (".c", ".h", ".csv") or p.name.endswith(f".fmi{fmi_version}.xml")]
+    files = [
+        p
+        for p in sorted(plant_dir.iterdir())
+        if p.suffix in (".c", ".h", ".csv") or p.name.endswith(f".fmi{fmi_version}.xml")
+    ]
     shared = [*_SHARED_SOURCES[fmi_version], "instance.h", "model.h"]
     files += [_SHARED / name for name in shared] + sorted((_HEADERS / f"fmi{fmi_version}").glob("*.h"))
     return files + [_PACKAGE / "build.py", _PACKAGE / "codegen.py"]
@@ -158,15 +162,21 @@ def _platform(fmi_version: int) -> tuple[str, str]:
         return "aarch64-linux", ".so"
     if system == "Darwin":
         return ("darwin64" if fmi_version == 2 else f"{machine}-darwin"), ".dylib"
-    raise BuildError(f"building FMI {fmi_version}.0 binaries on {system} {machine} is not supported (Linux x86_64 or macOS)")
+    raise BuildError(
+        f"building FMI {fmi_version}.0 binaries on {system} {machine} is not supported (Linux x86_64 or macOS)"
+    )
 
 
 def _description(plant: str, fmi_version: int) -> codegen.Description:
     """The model description of `fmi_version`, checked against the other versions' descriptions."""
-    descriptions = {v: codegen.read_description(_PACKAGE / plant / f"modelDescription.fmi{v}.xml") for v in FMI_VERSIONS}
+    descriptions = {
+        v: codegen.read_description(_PACKAGE / plant / f"modelDescription.fmi{v}.xml") for v in FMI_VERSIONS
+    }
     for version, description in descriptions.items():
         if description.fmi_version != version:
-            raise BuildError(f"{plant}/modelDescription.fmi{version}.xml: fmiVersion expected {version}.0 but found {description.fmi_version}")
+            raise BuildError(
+                f"{plant}/modelDescription.fmi{version}.xml: fmiVersion expected {version}.0 but found {description.fmi_version}"
+            )
     first, *others = descriptions.values()
     for other in others:
         codegen.compare_descriptions(first, other)
@@ -174,14 +184,26 @@ def _description(plant: str, fmi_version: int) -> codegen.Description:
 
 
 def _compile(compiler: list[str], sources: Path, c_files: list[str], library: Path, what: str) -> None:
-    command = [*compiler, *_CFLAGS, "-shared", "-I", str(sources), *(str(sources / f) for f in c_files), "-o", str(library), "-lm"]
+    command = [
+        *compiler,
+        *_CFLAGS,
+        "-shared",
+        "-I",
+        str(sources),
+        *(str(sources / f) for f in c_files),
+        "-o",
+        str(library),
+        "-lm",
+    ]
     try:
         result = subprocess.run(command, capture_output=True, text=True, timeout=300)
     except OSError as error:
         raise BuildError(f"compiling {what} failed: cannot run {compiler[0]}: {error}") from None
     if result.returncode != 0:
         lines = [line.strip() for line in result.stderr.splitlines() if line.strip()]
-        errors = [line for line in lines if "error" in line.lower()] or lines[-3:] or [f"exit status {result.returncode}"]
+        errors = (
+            [line for line in lines if "error" in line.lower()] or lines[-3:] or [f"exit status {result.returncode}"]
+        )
         raise BuildError(f"compiling {what} with {compiler[0]} failed: " + " | ".join(errors[:3]))
 
 
@@ -191,7 +213,9 @@ def _with_source_files(xml: str, c_files: list[str]) -> str:
     replacement = f"\\1>\n    <SourceFiles>{files}\n    </SourceFiles>\n  </CoSimulation>"
     xml, count = re.subn(r"(<CoSimulation\b[^>]*?)\s*/>", replacement, xml, count=1)
     if count != 1:
-        raise BuildError("modelDescription.fmi2.xml: expected an empty <CoSimulation .../> element to add SourceFiles to")
+        raise BuildError(
+            "modelDescription.fmi2.xml: expected an empty <CoSimulation .../> element to add SourceFiles to"
+        )
     return xml
 
 

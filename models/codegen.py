@@ -18,7 +18,12 @@ from pathlib import Path
 from models.errors import BuildError
 
 _TYPES_FMI2 = {"Real": "TYPE_REAL", "Integer": "TYPE_INTEGER", "Enumeration": "TYPE_INTEGER", "Boolean": "TYPE_BOOLEAN"}
-_TYPES_FMI3 = {"Float64": "TYPE_REAL", "Int64": "TYPE_INTEGER", "Enumeration": "TYPE_INTEGER", "Boolean": "TYPE_BOOLEAN"}
+_TYPES_FMI3 = {
+    "Float64": "TYPE_REAL",
+    "Int64": "TYPE_INTEGER",
+    "Enumeration": "TYPE_INTEGER",
+    "Boolean": "TYPE_BOOLEAN",
+}
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,9 @@ def read_description(path: Path) -> Description:
             default_variability = "continuous" if kind.startswith("Float") else "discrete"
             table = _TYPES_FMI3
         if kind not in table:
-            raise BuildError(f"{path}: variable {element.get('name')!r} has type {kind}, expected one of {sorted(table)}")
+            raise BuildError(
+                f"{path}: variable {element.get('name')!r} has type {kind}, expected one of {sorted(table)}"
+            )
         low, high = -math.inf, math.inf
         if kind == "Enumeration":
             low, high = enum_ranges[attributes.get("declaredType")]
@@ -122,7 +129,9 @@ def compare_descriptions(first: Description, second: Description) -> None:
     for field in ("model_identifier", "token"):
         a, b = getattr(first, field), getattr(second, field)
         if a != b:
-            raise BuildError(f"model descriptions disagree on {field}: FMI {first.fmi_version} has {a!r}, FMI {second.fmi_version} has {b!r}")
+            raise BuildError(
+                f"model descriptions disagree on {field}: FMI {first.fmi_version} has {a!r}, FMI {second.fmi_version} has {b!r}"
+            )
     ours = {v.name: v for v in first.variables}
     theirs = {v.name: v for v in second.variables}
     if ours.keys() != theirs.keys():
@@ -132,7 +141,9 @@ def compare_descriptions(first: Description, second: Description) -> None:
         )
     for name, variable in ours.items():
         if variable != theirs[name]:
-            raise BuildError(f"model descriptions disagree on variable {name!r}: FMI {first.fmi_version} {variable} vs FMI {second.fmi_version} {theirs[name]}")
+            raise BuildError(
+                f"model descriptions disagree on variable {name!r}: FMI {first.fmi_version} {variable} vs FMI {second.fmi_version} {theirs[name]}"
+            )
 
 
 def _c_double(value: float) -> str:
@@ -198,12 +209,15 @@ def read_table(path: Path) -> tuple[list[float], list[float]]:
     if any(b <= a for a, b in zip(positions, positions[1:])):
         raise BuildError(f"{path}: positions must increase strictly")
     if values[-1] != values[0]:
-        raise BuildError(f"{path}: the last row closes the period, its value must equal the first ({values[0]}) but is {values[-1]}")
+        raise BuildError(
+            f"{path}: the last row closes the period, its value must equal the first ({values[0]}) but is {values[-1]}"
+        )
     return positions, values
 
 
 def table_header(positions: list[float], values: list[float], prefix: str, source: str) -> str:
     """The C arrays of a periodic table: ``<PREFIX>_ROWS``, ``<PREFIX>_X`` and ``<PREFIX>_Y``."""
+
     def block(numbers: list[float]) -> str:
         return ",\n".join("    " + ", ".join(repr(n) for n in numbers[i : i + 6]) for i in range(0, len(numbers), 6))
 

@@ -15,6 +15,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from cosim.errors import FailureError
 from cosim.signals import SCALAR_FIELDS, RunInfo, Signals
 
 # Simulated seconds between two writes of the buffered samples (MCAP; Rerun uses RRD_FLUSH_PERIOD_S).
@@ -24,7 +25,7 @@ FLUSH_PERIOD_S = 0.5
 RRD_FLUSH_PERIOD_S = 1.0
 
 
-class RecorderError(RuntimeError):
+class RecorderError(FailureError):
     """A recorder was used wrongly (after close, with an unknown kind, with a bad sample)."""
 
 

@@ -88,7 +88,9 @@ TOPICS: dict[str, tuple[tuple[str, str, str], ...]] = {
         ("iterations", "iterations", "solver iterations this step"),
     ),
 }
-FIELD_OF_KEY: dict[tuple[str, str], str] = {(topic, key): field for topic, keys in TOPICS.items() for key, field, _ in keys}
+FIELD_OF_KEY: dict[tuple[str, str], str] = {
+    (topic, key): field for topic, keys in TOPICS.items() for key, field, _ in keys
+}
 
 _TIMESTAMP_SCHEMA = {
     "type": "object",
@@ -237,7 +239,9 @@ class _ChunkWriter:
         return schema.id
 
     def add_channel(self, topic: str, schema_id: int) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding="json", metadata={}, schema_id=schema_id)
+        channel = Channel(
+            id=len(self._channels) + 1, topic=topic, message_encoding="json", metadata={}, schema_id=schema_id
+        )
         self._channels.append(channel)
         self._statistics.channel_count += 1
         self._statistics.channel_message_counts[channel.id] = 0
@@ -256,7 +260,14 @@ class _ChunkWriter:
         self._statistics.metadata_count += 1
 
     _HEADER = np.dtype(
-        [("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8")]
+        [
+            ("opcode", "u1"),
+            ("length", "<u8"),
+            ("channel", "<u2"),
+            ("sequence", "<u4"),
+            ("log_time", "<u8"),
+            ("publish_time", "<u8"),
+        ]
     )  # the fixed part of a Message record, 31 bytes
     _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 
@@ -380,7 +391,9 @@ class _ChunkWriter:
             crc = zlib.crc32(record, crc)
             self._stream.write(record)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-        self._write_record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
+        self._write_record(
+            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
+        )
         self._stream.write(MAGIC)
         self._stream.flush()
 
@@ -411,7 +424,9 @@ class McapRecorder:
             for topic, (name, schema) in _schemas(info).items():
                 self._channel[topic] = self._writer.add_channel(topic, self._writer.add_schema(name, schema))
             self._sample_template_text = self._sample_template()
-            self._sample_channels = np.array([self._channel[t] for t in (*self._SCALAR_TOPICS, "/plan")], dtype=np.uint16)
+            self._sample_channels = np.array(
+                [self._channel[t] for t in (*self._SCALAR_TOPICS, "/plan")], dtype=np.uint16
+            )
             self._status_cache: dict[str, bytes] = {}
             self._dt_json = repr(float(info.dt)).encode()
             run_info = {
@@ -477,11 +492,15 @@ class McapRecorder:
         if words is not None:
             raw = memoryview(words.tobytes())
             row = 16 * (p_len + c_len)
-            plans = [(raw[i * row : i * row + 16 * p_len - 2], raw[i * row + 16 * p_len : (i + 1) * row - 2]) for i in range(n)]
+            plans = [
+                (raw[i * row : i * row + 16 * p_len - 2], raw[i * row + 16 * p_len : (i + 1) * row - 2])
+                for i in range(n)
+            ]
         else:
             plans = list(zip(format_fixed(batch.plan_position), format_fixed(batch.plan_current)))
         plan_messages = [
-            b'{"timestamp":{"sec":%d,"nsec":%d},"dt":%s,"position":[%b],"current":[%b]}' % (s_, ns_, self._dt_json, p, c)
+            b'{"timestamp":{"sec":%d,"nsec":%d},"dt":%s,"position":[%b],"current":[%b]}'
+            % (s_, ns_, self._dt_json, p, c)
             for s_, ns_, (p, c) in zip(sec.tolist(), nsec.tolist(), plans)
         ]
         out: list[bytes] = []

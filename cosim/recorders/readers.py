@@ -19,16 +19,19 @@ from mcap.records import Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
 from rerun.chunk import RrdReader
 
+from cosim.errors import FailureError
 from cosim.recorders.mcapfile import FIELD_OF_KEY
 from cosim.recorders.rrd import FIELDS_OF_ENTITY, TIMELINE
 from cosim.signals import SCALAR_FIELDS
 
 
-class LogReadError(ValueError):
+class LogReadError(FailureError, ValueError):
     """A log file cannot be read, or holds inconsistent data."""
 
 
-def _assemble(times: dict[str, list[np.ndarray]], values: dict[str, list[np.ndarray]], path: Path) -> dict[str, np.ndarray]:
+def _assemble(
+    times: dict[str, list[np.ndarray]], values: dict[str, list[np.ndarray]], path: Path
+) -> dict[str, np.ndarray]:
     """One array per field on common, ascending times.
 
     A file whose writer died mid-batch may hold a few more samples of some signals than of others:
@@ -106,7 +109,9 @@ def read_rrd(path: Path) -> dict[str, np.ndarray]:
         scalars = batch.column(names.index("Scalars:scalars"))
         k = len(fields)
         if scalars.null_count or np.any(scalars.value_lengths().to_numpy(zero_copy_only=False) != k):
-            raise LogReadError(f"{path}: {chunk.entity_path} has rows without exactly {k} scalars ({', '.join(fields)})")
+            raise LogReadError(
+                f"{path}: {chunk.entity_path} has rows without exactly {k} scalars ({', '.join(fields)})"
+            )
         t = batch.column(names.index(TIMELINE)).cast("int64").to_numpy()
         rows = scalars.flatten().to_numpy(zero_copy_only=False).reshape(-1, k)
         for j, field in enumerate(fields):

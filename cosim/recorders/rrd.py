@@ -83,7 +83,10 @@ PANELS: tuple[tuple[str, tuple[tuple[str, str, tuple[int, int, int]], ...]], ...
     ("error", (("error", "y_ref - true position (m)", _BLUE), ("error_measured", "y_ref - measured (m)", _ORANGE))),
     (
         "disturbance",
-        (("disturbance_acting", "acting disturbance d (A)", _RED), ("disturbance_estimate", "estimated disturbance d^ (A)", _BLUE)),
+        (
+            ("disturbance_acting", "acting disturbance d (A)", _RED),
+            ("disturbance_estimate", "estimated disturbance d^ (A)", _BLUE),
+        ),
     ),
     ("horizon", (("horizon", "horizon N", _BLUE), ("k_star", "K* (samples to arrival)", _ORANGE))),
     (
@@ -101,14 +104,18 @@ SERIES: tuple[tuple[str, str, str, tuple[int, int, int]], ...] = tuple(
     (field, entity, name, colour) for entity, series in PANELS for field, name, colour in series
 )
 # entity path -> the fields of its values, in order
-FIELDS_OF_ENTITY: dict[str, tuple[str, ...]] = {entity: tuple(field for field, _, _ in series) for entity, series in PANELS}
+FIELDS_OF_ENTITY: dict[str, tuple[str, ...]] = {
+    entity: tuple(field for field, _, _ in series) for entity, series in PANELS
+}
 PLAN_ENTITIES = ("plan/position", "plan/current")
 
 
 def default_blueprint() -> rrb.Blueprint:
     """The paper's Fig. 4 (a)-(d) on the left, Fig. 5 and 6 and the controller on the right."""
 
-    def series(origin: str, name: str, legend: rrb.Corner2D = rrb.Corner2D.RightTop, **kwargs: object) -> rrb.TimeSeriesView:
+    def series(
+        origin: str, name: str, legend: rrb.Corner2D = rrb.Corner2D.RightTop, **kwargs: object
+    ) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner=legend), **kwargs)
 
     return rrb.Blueprint(
@@ -175,13 +182,17 @@ def _tensor_field(entity: str) -> pa.Field:
     )
 
 
-_TIME_FIELD = pa.field(TIMELINE, pa.duration("ns"), metadata={b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()})
+_TIME_FIELD = pa.field(
+    TIMELINE, pa.duration("ns"), metadata={b"rerun:kind": b"index", b"rerun:index_name": TIMELINE.encode()}
+)
 _TENSOR_LIST: pa.DataType = next(iter(rr.BarChart.columns(values=[np.zeros(1)]))).as_arrow_array().type
 _TENSOR_STRUCT: pa.StructType = _TENSOR_LIST.value_type
 _TENSOR_UNION: pa.UnionType = _TENSOR_STRUCT.field("buffer").type
 _F32_CODE = 10  # the F32 member of TensorBuffer: plans are for viewing, float32 halves the file
 _SCHEMA = pa.schema(
-    [_TIME_FIELD] + [_scalar_field(entity) for entity, _ in PANELS] + [_tensor_field(entity) for entity in PLAN_ENTITIES]
+    [_TIME_FIELD]
+    + [_scalar_field(entity) for entity, _ in PANELS]
+    + [_tensor_field(entity) for entity in PLAN_ENTITIES]
 )
 # Batches between two blocking flushes of the stream. The file sink writes each batch soon after it
 # is sent anyway; flushing costs about a millisecond, so it is done every few seconds only.
@@ -206,7 +217,9 @@ def _tensors(rows: np.ndarray) -> pa.ListArray:
     """A column with one 1-D float32 tensor per row (the arrow layout of rerun's TensorData)."""
     n, k = rows.shape
     per_row = pa.array(np.arange(n + 1, dtype=np.int32))
-    shape = pa.ListArray.from_arrays(per_row, pa.array(np.full(n, k, dtype=np.uint64)), type=_TENSOR_STRUCT.field("shape").type)
+    shape = pa.ListArray.from_arrays(
+        per_row, pa.array(np.full(n, k, dtype=np.uint64)), type=_TENSOR_STRUCT.field("shape").type
+    )
     names = pa.nulls(n, _TENSOR_STRUCT.field("names").type)
     f32 = pa.ListArray.from_arrays(
         pa.array(np.arange(0, (n + 1) * k, k, dtype=np.int32)),
@@ -247,18 +260,28 @@ class RerunRecorder:
         rec.send_recording_name(f"{info.scenario} / {info.controller}")
         rec.send_property(
             "run",
-            rr.AnyValues(scenario=info.scenario, controller=info.controller, dt=info.dt, fmu=info.fmu, n_max=info.n_max),
+            rr.AnyValues(
+                scenario=info.scenario, controller=info.controller, dt=info.dt, fmu=info.fmu, n_max=info.n_max
+            ),
         )
         if info.scenario_toml:
-            rec.log("run/scenario", rr.TextDocument(f"```toml\n{info.scenario_toml}\n```", media_type="text/markdown"), static=True)
+            rec.log(
+                "run/scenario",
+                rr.TextDocument(f"```toml\n{info.scenario_toml}\n```", media_type="text/markdown"),
+                static=True,
+            )
         for entity, series in PANELS:
-            lines = rr.SeriesLines(colors=[c for _, _, c in series], names=[n for _, n, _ in series], widths=[1.5] * len(series))
+            lines = rr.SeriesLines(
+                colors=[c for _, _, c in series], names=[n for _, n, _ in series], widths=[1.5] * len(series)
+            )
             rec.log(entity, lines, static=True)
         for entity, colour, n in (("plan/position", _BLUE, info.n_max + 1), ("plan/current", _GREEN, info.n_max)):
             # Static abscissa, colour and width only: static values would hide the plans of every step.
             # (The SDK's BarChart wants values, so they are built and left out.)
             chart = rr.BarChart(np.zeros(n), abscissa=np.arange(n) * info.dt, color=colour, widths=[0.8 * info.dt])
-            batches = [b for b in chart.as_component_batches() if b.component_descriptor().component != "BarChart:values"]
+            batches = [
+                b for b in chart.as_component_batches() if b.component_descriptor().component != "BarChart:values"
+            ]
             rec.log(entity, batches, static=True)
         rec.flush()
 
@@ -279,7 +302,9 @@ class RerunRecorder:
             + [_per_row([batch.field(field) for field, _, _ in series]) for _, series in PANELS]
             + [_tensors(batch.plan_position), _tensors(batch.plan_current)]
         )
-        self._rec.send_chunks(Chunk.from_record_batch(pa.RecordBatch.from_arrays(columns, schema=_SCHEMA), index=TIMELINE))
+        self._rec.send_chunks(
+            Chunk.from_record_batch(pa.RecordBatch.from_arrays(columns, schema=_SCHEMA), index=TIMELINE)
+        )
         self._write_status_changes(batch)
         if self._batches % _FLUSH_EVERY_BATCHES == 0:
             self._rec.flush()
@@ -304,7 +329,9 @@ class RerunRecorder:
         try:
             self._write(self._buffer.take())
             document = {"summary": json_safe(summary), "error": error, "samples": self._samples}
-            self._rec.log("run/summary", rr.TextDocument(json.dumps(document, indent=2), media_type="text/plain"), static=True)
+            self._rec.log(
+                "run/summary", rr.TextDocument(json.dumps(document, indent=2), media_type="text/plain"), static=True
+            )
             if error is not None:
                 last = self._buffer.last_t if self._samples else 0.0
                 self._rec.set_time(TIMELINE, duration=np.timedelta64(int(round(last * 1e9)), "ns"))

@@ -7,7 +7,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from controller import PAPER_ESTIMATOR_GAIN, PAPER_MODEL, ControllerSettings, EstimatorSettings, Move, make_controller, reference_at
+from controller import (
+    PAPER_ESTIMATOR_GAIN,
+    PAPER_MODEL,
+    ControllerSettings,
+    EstimatorSettings,
+    Move,
+    make_controller,
+    reference_at,
+)
 
 PAPER_MOVE = (Move(request_time=0.4, target=0.2, motion_time=0.6),)
 
@@ -40,8 +48,15 @@ def cogging(y: float) -> float:
     return 0.30 + 0.1 * np.sin(2.0 * np.pi * y / 0.03 + COGGING_PHASE)
 
 
-def simulate(ctrl, moves=PAPER_MOVE, duration: float = 2.5, disturbance=None, noise: float = 0.0, seed: int = 0,
-             model=PAPER_MODEL) -> Run:
+def simulate(
+    ctrl,
+    moves=PAPER_MOVE,
+    duration: float = 2.5,
+    disturbance=None,
+    noise: float = 0.0,
+    seed: int = 0,
+    model=PAPER_MODEL,
+) -> Run:
     """Closed loop on the exact discrete model: estimate and control, then step the plant."""
     rng = np.random.default_rng(seed)
     A, B, C = model.A, model.B, model.C
@@ -66,6 +81,7 @@ def simulate(ctrl, moves=PAPER_MOVE, duration: float = 2.5, disturbance=None, no
 def paper_controller():
     def build(kind: str = "offset-free-eompc", **overrides):
         return make_controller(kind, PAPER_MODEL, paper_settings(kind, **overrides))
+
     return build
 
 

@@ -48,8 +48,8 @@ def test_terminal_equalities_hold_to_a_nanometre(paper_controller, sim, backend)
         for t, step in zip(run.t, run.steps):
             y_ref = reference_at(moves, t, 0.01, np.zeros(1)).y_ref[0]
             assert step.status in ("optimal", "time-optimal")
-            np.testing.assert_allclose(step.y_plan[step.n:, 0], y_ref, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(step.u_plan[step.n:, 0], step.u_ref[0], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(step.y_plan[step.n :, 0], y_ref, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(step.u_plan[step.n :, 0], step.u_ref[0], rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("kind", ["offset-free-eompc", "offset-free-mpc"])

@@ -72,8 +72,12 @@ def check_bounds(run, settings_u=3.0, settings_y=0.25, tol=1e-9):
 def test_bounds_hold_for_every_applied_input_and_predicted_output(paper_controller, sim, kind):
     run = sim.run(paper_controller(kind), disturbance=sim.cogging, noise=0.5e-6)
     check_bounds(run)
-    tight = sim.run(paper_controller(kind, y_max=0.2005, u_max=2.0), moves=(Move(0.1, 0.2, 0.15),),
-                    duration=1.0, disturbance=sim.cogging)
+    tight = sim.run(
+        paper_controller(kind, y_max=0.2005, u_max=2.0),
+        moves=(Move(0.1, 0.2, 0.15),),
+        duration=1.0,
+        disturbance=sim.cogging,
+    )
     check_bounds(tight, settings_u=3.0, settings_y=0.25)
     for step in tight.steps:
         assert step.u[0] <= 2.0 + 1e-9 and np.all(step.u_plan <= 2.0 + 1e-9)
@@ -106,7 +110,7 @@ def test_too_short_a_motion_time_gives_the_time_optimal_move(paper_controller, s
     assert np.max(np.abs(run.u)) <= 3.0 + 1e-9
     # it arrives exactly when it said (nominal plant) and the horizon counts down by one per sample
     assert run.y_at(n_achieved * DT) == pytest.approx(0.2, abs=1e-9)
-    ns = [s.n for s in run.steps[:n_achieved - 1]]
+    ns = [s.n for s in run.steps[: n_achieved - 1]]
     assert ns == list(range(n_achieved, 1, -1))
     # the reference time-optimal horizon: nothing shorter is feasible
     assert not ctrl.planner.feasible(_v_at_start(ctrl, 0.2), n_achieved - 1)
@@ -139,7 +143,9 @@ def test_no_feasible_horizon_gives_the_least_violation_fallback(paper_controller
 
 
 def test_unknown_kind_names_it_and_lists_the_kinds():
-    with pytest.raises(ControllerError, match=r"kind: expected one of offset-free-eompc, eompc, offset-free-mpc but found 'lqr'"):
+    with pytest.raises(
+        ControllerError, match=r"kind: expected one of offset-free-eompc, eompc, offset-free-mpc but found 'lqr'"
+    ):
         make_controller("lqr", PAPER_MODEL, ControllerSettings())
 
 
@@ -162,12 +168,22 @@ def test_n_min_below_n_over_m_is_rejected():
 @pytest.mark.parametrize("backend", ["fast", "osqp"])
 def test_general_selections_E_and_F(paper_controller, sim, backend):
     """E = [1; -1] with bounds (-3, -2) .. (3, 2) means |u| <= 2; F = C puts the bounds on C x = y."""
-    ctrl = paper_controller("offset-free-eompc", backend=backend, n_min=2, E=[[1.0], [-1.0]], u_min=[-3.0, -2.0],
-                            u_max=[3.0, 2.0], F=PAPER_MODEL.C)
+    ctrl = paper_controller(
+        "offset-free-eompc",
+        backend=backend,
+        n_min=2,
+        E=[[1.0], [-1.0]],
+        u_min=[-3.0, -2.0],
+        u_max=[3.0, 2.0],
+        F=PAPER_MODEL.C,
+    )
     run = sim.run(ctrl, moves=(Move(0.0, 0.2, 0.1),), duration=0.6)
     assert run.steps[0].status == "time-optimal"
     assert np.max(np.abs(run.u)) == pytest.approx(2.0, abs=1e-9)
-    reference = sim.run(paper_controller("offset-free-eompc", n_min=2, u_min=-2.0, u_max=2.0),
-                        moves=(Move(0.0, 0.2, 0.1),), duration=0.6)
+    reference = sim.run(
+        paper_controller("offset-free-eompc", n_min=2, u_min=-2.0, u_max=2.0),
+        moves=(Move(0.0, 0.2, 0.1),),
+        duration=0.6,
+    )
     assert [s.n for s in run.steps] == [s.n for s in reference.steps]
     np.testing.assert_allclose(run.u, reference.u, atol=1e-6)

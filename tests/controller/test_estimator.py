@@ -3,8 +3,16 @@
 import numpy as np
 import pytest
 
-from controller import (PAPER_ESTIMATOR_GAIN, PAPER_MODEL, ControllerSettings, EstimatorSettings, SettingsError,
-                        augment, bandwidth_poles, make_controller)
+from controller import (
+    PAPER_ESTIMATOR_GAIN,
+    PAPER_MODEL,
+    ControllerSettings,
+    EstimatorSettings,
+    SettingsError,
+    augment,
+    bandwidth_poles,
+    make_controller,
+)
 from controller.estimator import design_estimator, kalman_gain
 
 DT = 0.01
@@ -52,6 +60,7 @@ def test_kalman_filter_gain_is_the_riccati_fixed_point():
     np.testing.assert_allclose(est.L, L, rtol=1e-12)
     # P = A (P - P C' inv(C P C' + R) C P) A' + Q  with L = P C' inv(C P C' + R)
     import scipy.linalg
+
     P = scipy.linalg.solve_discrete_are(aug.A.T, aug.C.T, Q, R)
     residual = aug.A @ (P - L @ aug.C @ P) @ aug.A.T + Q - P
     assert np.max(np.abs(residual)) < 1e-9 * np.max(np.abs(P))
@@ -65,12 +74,17 @@ def test_only_one_gain_source_may_be_given():
 
 
 def test_eompc_places_its_own_estimator_when_the_gain_is_for_the_augmented_model():
-    ctrl = make_controller("eompc", PAPER_MODEL, ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN)))
+    ctrl = make_controller(
+        "eompc", PAPER_MODEL, ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN))
+    )
     assert ctrl.estimator_poles.shape == (2,)
     assert ctrl.estimator_source.startswith("bandwidth 13.5 Hz")
-    np.testing.assert_allclose(np.sort_complex(ctrl.estimator_poles), np.sort_complex(bandwidth_poles(13.5, 2, DT)), atol=1e-9)
-    offset_free = make_controller("offset-free-eompc", PAPER_MODEL,
-                                  ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN)))
+    np.testing.assert_allclose(
+        np.sort_complex(ctrl.estimator_poles), np.sort_complex(bandwidth_poles(13.5, 2, DT)), atol=1e-9
+    )
+    offset_free = make_controller(
+        "offset-free-eompc", PAPER_MODEL, ControllerSettings(estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN))
+    )
     assert offset_free.estimator_poles.dtype == complex and offset_free.estimator_poles.shape == (3,)
 
 

@@ -15,14 +15,16 @@ def test_paper_comparison_ordering(paper_controller, sim):
     """SPEC section 5: offset-free MPC saturates at 3 A and spends the most energy; EOMPC keeps an
     offset of the order of 1 mm; offset-free EOMPC arrives within 0.5 mm at 1.0 s and then stays at
     the noise level."""
-    runs = {kind: sim.run(paper_controller(kind), disturbance=sim.cogging, noise=0.5e-6)
-            for kind in ("offset-free-eompc", "eompc", "offset-free-mpc")}
+    runs = {
+        kind: sim.run(paper_controller(kind), disturbance=sim.cogging, noise=0.5e-6)
+        for kind in ("offset-free-eompc", "eompc", "offset-free-mpc")
+    }
     ofe, eo, mpc = runs["offset-free-eompc"], runs["eompc"], runs["offset-free-mpc"]
     assert np.max(np.abs(mpc.u)) == pytest.approx(3.0, abs=1e-9)
     assert np.max(np.abs(ofe.u)) < 2.9
     assert mpc.energy > ofe.energy and mpc.energy > eo.energy
     assert abs(ofe.y_at(1.0) - 0.2) < 0.5e-3
-    rms_after = np.sqrt(np.mean((ofe.y[int(1.15 / 0.01):] - 0.2) ** 2))
+    rms_after = np.sqrt(np.mean((ofe.y[int(1.15 / 0.01) :] - 0.2) ** 2))
     assert rms_after < 2e-6
     assert 0.3e-3 < np.mean(np.abs(eo.y[-50:] - 0.2)) < 3e-3
     assert np.sqrt(np.mean((mpc.y[-30:] - 0.2) ** 2)) < 2e-6

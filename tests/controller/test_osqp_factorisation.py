@@ -7,11 +7,10 @@ problem per horizon whose rows never change class, with adaptive rho off.
 
 import numpy as np
 import pytest
+from test_backends import SCENARIOS, run_backend
 
 from controller import KINDS
 from controller.qp import OSQPProblem
-
-from test_backends import SCENARIOS, run_backend
 
 
 @pytest.mark.parametrize("kind", KINDS)

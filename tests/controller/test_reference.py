@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller import Move, reference_at, SettingsError
+from controller import Move, SettingsError, reference_at
 
 
 def test_paper_move_counts_down_from_60_to_0():

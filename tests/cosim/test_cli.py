@@ -7,10 +7,19 @@ import pytest
 from click.testing import CliRunner
 
 from cosim.cli import cli
+from tests.cosim.test_reference_figures import PUBLISHED_ENERGY_A2, STORED
 
 RUN_KEYS = {
-    "scenario", "controller", "energy_A2", "rms_error_m", "max_abs_current_A", "moves",
-    "final_disturbance_estimate_A", "controller_time_s", "real_time_factor", "logs",
+    "scenario",
+    "controller",
+    "energy_A2",
+    "rms_error_m",
+    "max_abs_current_A",
+    "moves",
+    "final_disturbance_estimate_A",
+    "controller_time_s",
+    "real_time_factor",
+    "logs",
 }
 
 
@@ -27,7 +36,7 @@ def test_run_json_is_one_object_with_the_promised_keys(runner, tmp_path):
     result = invoke(runner, "run", "--json", "--out", str(tmp_path / "r"))
     assert result.exit_code == 0, result.stderr
     summary = json.loads(result.stdout)  # nothing else on stdout
-    assert RUN_KEYS <= summary.keys()
+    assert summary.keys() >= RUN_KEYS
     assert (summary["scenario"], summary["controller"]) == ("motor", "offset-free-eompc")
     assert {"error_at_arrival_m", "settling_time_s"} <= summary["moves"][0].keys()
     assert {"median", "p99", "max"} <= summary["controller_time_s"].keys()
@@ -39,8 +48,14 @@ def test_run_json_is_one_object_with_the_promised_keys(runner, tmp_path):
 def test_run_prints_a_readable_table(runner):
     result = invoke(runner, "run", "paper", "--controller", "eompc", "--no-logs")
     assert result.exit_code == 0, result.stderr
-    for text in ("paper / eompc", "energy sum u^2", "error at requested arrival", "settling time",
-                 "real-time factor", "controller step median / p99 / max"):
+    for text in (
+        "paper / eompc",
+        "energy sum u^2",
+        "error at requested arrival",
+        "settling time",
+        "real-time factor",
+        "controller step median / p99 / max",
+    ):
         assert text in result.stdout
 
 
@@ -81,7 +96,11 @@ def test_build_and_inspect(runner, tmp_path):
     assert result.exit_code == 0, result.stderr
     paths = result.stdout.split()
     assert [p.rsplit("/", 1)[-1] for p in paths] == [
-        "linear_motor.fmu", "linear_motor_fmi3.fmu", "flexible_axis.fmu", "flexible_axis_fmi3.fmu"]
+        "linear_motor.fmu",
+        "linear_motor_fmi3.fmu",
+        "flexible_axis.fmu",
+        "flexible_axis_fmi3.fmu",
+    ]
     for path, version in zip(paths[:2], ("2.0", "3.0")):
         shown = invoke(runner, "inspect", path)
         assert shown.exit_code == 0
@@ -107,9 +126,11 @@ def test_compare_json_reproduces_table_one(runner, tmp_path):
     data = json.loads(result.stdout)
     runs = {r["controller"]: r for r in data["runs"]}
     published = data["published"]
+    stored = json.loads(STORED.read_text(encoding="utf-8"))
     assert set(runs) == {"offset-free-eompc", "eompc", "offset-free-mpc"}
     for kind, r in runs.items():
-        assert r["energy_A2"] == pytest.approx(published[kind]["energy_A2"], rel=0.15), kind
+        assert published[kind]["energy_A2"] == PUBLISHED_ENERGY_A2[kind]
+        assert r["energy_A2"] == pytest.approx(stored[f"paper/{kind}"]["energy_A2"], rel=1e-9), kind  # pinned
     of, mpc, eo = runs["offset-free-eompc"], runs["offset-free-mpc"], runs["eompc"]
     assert of["energy_A2"] <= 0.85 * mpc["energy_A2"]
     assert of["rms_error_m"] <= 1.5e-6 and mpc["rms_error_m"] <= 1.5e-6  # equal accuracy: the noise level
@@ -143,7 +164,6 @@ def test_view_without_a_display_says_what_to_run(recording, monkeypatch):
 
 
 def test_view_web_serves_on_loopback_until_interrupted(recording):
-    import os
     import signal
     import subprocess
     import sys
@@ -152,14 +172,19 @@ def test_view_web_serves_on_loopback_until_interrupted(recording):
     from cosim.viewer import free_port
 
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "cosim", "view", "--web", "--port", str(port), recording],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cosim", "view", "--web", "--port", str(port), recording],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = proc.stderr.readline()
         # The page, and the gRPC proxy it streams from (in its query), both on loopback.
-        assert re.fullmatch(rf"Web viewer of {re.escape(recording)} at http://127\.0\.0\.1:{port}/"
-                            r"\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A\d+%2Fproxy \(127\.0\.0\.1 only; Ctrl-C to stop\)\n",
-                            line), line
+        assert re.fullmatch(
+            rf"Web viewer of {re.escape(recording)} at http://127\.0\.0\.1:{port}/"
+            r"\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A\d+%2Fproxy \(127\.0\.0\.1 only; Ctrl-C to stop\)\n",
+            line,
+        ), line
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as response:
             assert response.status == 200
     finally:
@@ -204,15 +229,23 @@ def test_run_drives_another_plant_without_the_scenarios_plant_parameters(runner,
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--input", "u", "--output", "velocity"],
-         "linear_motor.fmu: variable 'velocity' for the position has unit 'm/s', expected 'm' (outputs it has: "
-         "position [m], velocity [m/s], disturbance [A], cogging [A], stuck [no unit])"),
-        (["--input", "position", "--output", "position"],
-         "linear_motor.fmu: variable 'position' for the input has causality 'output', expected input (inputs it has: u)"),
-        (["--input", "current", "--output", "position"],
-         "linear_motor.fmu has no variable 'current' for the input (inputs it has: u)"),
-        (["--input", "u", "--output", "position", "--velocity", "speed"],
-         "linear_motor.fmu has no variable 'speed' for the velocity (outputs it has: position, velocity, disturbance, cogging, stuck)"),
+        (
+            ["--input", "u", "--output", "velocity"],
+            "linear_motor.fmu: variable 'velocity' for the position has unit 'm/s', expected 'm' (outputs it has: "
+            "position [m], velocity [m/s], disturbance [A], cogging [A], stuck [no unit])",
+        ),
+        (
+            ["--input", "position", "--output", "position"],
+            "linear_motor.fmu: variable 'position' for the input has causality 'output', expected input (inputs it has: u)",
+        ),
+        (
+            ["--input", "current", "--output", "position"],
+            "linear_motor.fmu has no variable 'current' for the input (inputs it has: u)",
+        ),
+        (
+            ["--input", "u", "--output", "position", "--velocity", "speed"],
+            "linear_motor.fmu has no variable 'speed' for the velocity (outputs it has: position, velocity, disturbance, cogging, stuck)",
+        ),
     ],
 )
 def test_a_mapping_the_fmu_cannot_take_is_refused_before_the_run(runner, args, message):
@@ -223,8 +256,9 @@ def test_a_mapping_the_fmu_cannot_take_is_refused_before_the_run(runner, args, m
 
 def test_run_with_a_model_file(runner, tmp_path):
     model = tmp_path / "axis.toml"
-    model.write_text("[model]\ndt = 0.01\nA = [[1.8311, -0.8311], [1.0, 0.0]]\nB = [[0.0156], [0.0]]\n"
-                     "C = [[0.0144, 0.0101]]\n")
+    model.write_text(
+        "[model]\ndt = 0.01\nA = [[1.8311, -0.8311], [1.0, 0.0]]\nB = [[0.0156], [0.0]]\nC = [[0.0144, 0.0101]]\n"
+    )
     paper = json.loads(invoke(runner, "run", "paper", "--no-logs", "--json").stdout)
     from_file = json.loads(invoke(runner, "run", "paper", "--model", str(model), "--no-logs", "--json").stdout)
     assert from_file["energy_A2"] == paper["energy_A2"]
@@ -240,12 +274,27 @@ def test_identify_takes_the_experiment_settings_its_errors_name(runner, tmp_path
     import models
 
     fmu = str(models.ensure_fmu("linear_motor", 2))
-    args = ["identify", fmu, "--input", "u", "--output", "position", "--set", "friction_model=off",
-            "-o", str(tmp_path / "m.toml"), "--duration", "5"]
+    args = [
+        "identify",
+        fmu,
+        "--input",
+        "u",
+        "--output",
+        "position",
+        "--set",
+        "friction_model=off",
+        "-o",
+        str(tmp_path / "m.toml"),
+        "--duration",
+        "5",
+    ]
     result = invoke(runner, *args, "--amplitude", "3", "--kp", "0.1")
     assert result.exit_code == 1
-    assert re.fullmatch(r"Error: the axis left the position band 0 \+- 0\.1 m at t = \d+\.\d\d s \(position \S+ m\): "
-                        r"lower the amplitude, or raise kp, the stabilising feedback gain\n", result.stderr)
+    assert re.fullmatch(
+        r"Error: the axis left the position band 0 \+- 0\.1 m at t = \d+\.\d\d s \(position \S+ m\): "
+        r"lower the amplitude, or raise kp, the stabilising feedback gain\n",
+        result.stderr,
+    )
     result = invoke(runner, *args, "--amplitude", "3", "--kp", "100", "--json")
     assert result.exit_code == 0, result.stderr
     assert json.loads(result.stdout)["fit_percent"] > 95
@@ -255,8 +304,21 @@ def test_identify_warns_of_a_poor_fit(runner, tmp_path):
     import models
 
     fmu = str(models.ensure_fmu("flexible_axis", 2))
-    args = ["identify", fmu, "--input", "motor_current", "--output", "load_position", "--order", "4",
-            "--clock", "0.02", "-o", str(tmp_path / "m.toml"), "--json"]
+    args = [
+        "identify",
+        fmu,
+        "--input",
+        "motor_current",
+        "--output",
+        "load_position",
+        "--order",
+        "4",
+        "--clock",
+        "0.02",
+        "-o",
+        str(tmp_path / "m.toml"),
+        "--json",
+    ]
     with_friction = invoke(runner, *args)
     assert with_friction.exit_code == 0, with_friction.stderr
     assert json.loads(with_friction.stdout)["fit_percent"] < 90
@@ -271,8 +333,20 @@ def test_identify_writes_a_model_the_run_accepts(runner, tmp_path):
 
     fmu = models.ensure_fmu("linear_motor", 2)
     model = tmp_path / "lm.toml"
-    result = invoke(runner, "identify", str(fmu), "--input", "u", "--output", "position",
-                    "--set", "friction_model=off", "-o", str(model), "--json")
+    result = invoke(
+        runner,
+        "identify",
+        str(fmu),
+        "--input",
+        "u",
+        "--output",
+        "position",
+        "--set",
+        "friction_model=off",
+        "-o",
+        str(model),
+        "--json",
+    )
     assert result.exit_code == 0, result.stderr
     found = json.loads(result.stdout)
     poles = sorted(complex(*p).real for p in found["poles"])
@@ -282,8 +356,19 @@ def test_identify_writes_a_model_the_run_accepts(runner, tmp_path):
     run = invoke(runner, "run", "paper", "--model", str(model), "--no-logs", "--json")
     assert run.exit_code == 0, run.stderr
     assert json.loads(run.stdout)["rms_error_m"] <= 1.5e-6
-    shown = invoke(runner, "identify", str(fmu), "--input", "u", "--output", "position", "--set",
-                   "friction_model=off", "-o", str(tmp_path / "again.toml"))
+    shown = invoke(
+        runner,
+        "identify",
+        str(fmu),
+        "--input",
+        "u",
+        "--output",
+        "position",
+        "--set",
+        "friction_model=off",
+        "-o",
+        str(tmp_path / "again.toml"),
+    )
     assert "DC gain (velocity)" in shown.stdout and "fit on validation data" in shown.stdout
 
 
@@ -292,7 +377,10 @@ def test_identify_errors(runner, tmp_path):
 
     fmu = str(models.ensure_fmu("linear_motor", 2))
     result = invoke(runner, "identify", fmu, "--input", "u", "--output", "position", "--set", "mass")
-    assert (result.exit_code, result.stderr) == (2, "Error: bad --set 'mass': expected NAME=VALUE, for example friction_model=off\n")
+    assert (result.exit_code, result.stderr) == (
+        2,
+        "Error: bad --set 'mass': expected NAME=VALUE, for example friction_model=off\n",
+    )
     result = invoke(runner, "identify", fmu, "--input", "u", "--output", "positon", "-o", str(tmp_path / "m.toml"))
     assert result.exit_code == 2
     assert result.stderr.startswith("Error: linear_motor.fmu has no variable 'positon' for the position")
@@ -301,7 +389,17 @@ def test_identify_errors(runner, tmp_path):
 
 
 def test_sweep_writes_the_table_and_resumes(runner, tmp_path):
-    args = ["sweep", "paper", "--vary", "moves.0.motion_time=0.3,0.6", "--workers", "1", "--out", str(tmp_path), "--json"]
+    args = [
+        "sweep",
+        "paper",
+        "--vary",
+        "moves.0.motion_time=0.3,0.6",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path),
+        "--json",
+    ]
     first = json.loads(invoke(runner, *args).stdout)
     assert (first["executed"], first["skipped"], first["failed"]) == (2, 0, 0)
     assert [r["moves.0.motion_time"] for r in first["rows"]] == [0.3, 0.6]

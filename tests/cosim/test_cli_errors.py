@@ -48,10 +48,13 @@ def test_scenario_show_prints_the_builtin_file(runner):
 
 
 def test_unknown_scenario(runner):
-    assert_one_line_error(invoke(runner, "run", "nosuch"),
-                          "unknown scenario 'nosuch': expected a file or one of motor, paper, flexible")
-    assert_one_line_error(invoke(runner, "scenario", "show", "nosuch"),
-                          "unknown scenario 'nosuch': expected a file or one of motor, paper, flexible")
+    assert_one_line_error(
+        invoke(runner, "run", "nosuch"), "unknown scenario 'nosuch': expected a file or one of motor, paper, flexible"
+    )
+    assert_one_line_error(
+        invoke(runner, "scenario", "show", "nosuch"),
+        "unknown scenario 'nosuch': expected a file or one of motor, paper, flexible",
+    )
 
 
 def test_unknown_controller(runner):
@@ -62,10 +65,14 @@ def test_unknown_controller(runner):
 
 
 def test_bad_set(runner):
-    assert_one_line_error(invoke(runner, "run", "--set", "mass"),
-                          "bad --set 'mass': expected key=value, for example plant.parameters.mass=5.5")
-    assert_one_line_error(invoke(runner, "run", "--set", "controller.n_max=lots"),
-                          "scenario 'motor': controller.n_max (from --set): expected an integer, found the string 'lots'")
+    assert_one_line_error(
+        invoke(runner, "run", "--set", "mass"),
+        "bad --set 'mass': expected key=value, for example plant.parameters.mass=5.5",
+    )
+    assert_one_line_error(
+        invoke(runner, "run", "--set", "controller.n_max=lots"),
+        "scenario 'motor': controller.n_max (from --set): expected an integer, found the string 'lots'",
+    )
 
 
 def test_target_outside_the_position_bounds(runner):
@@ -103,7 +110,9 @@ def test_a_file_that_is_not_an_fmu(runner, tmp_path):
 def test_model_exchange_only_fmu(runner, tmp_path):
     path = tmp_path / "me_only.fmu"
     with zipfile.ZipFile(path, "w") as z:
-        z.writestr("modelDescription.xml", """<?xml version="1.0" encoding="UTF-8"?>
+        z.writestr(
+            "modelDescription.xml",
+            """<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="me" guid="{00000000-0000-0000-0000-000000000001}"
   numberOfEventIndicators="0">
   <ModelExchange modelIdentifier="me"/>
@@ -113,9 +122,12 @@ def test_model_exchange_only_fmu(runner, tmp_path):
   </ModelVariables>
   <ModelStructure><Outputs><Unknown index="2"/></Outputs></ModelStructure>
 </fmiModelDescription>
-""")
-    assert_one_line_error(invoke(runner, "run", "--fmu", str(path), "--no-logs"),
-                          "me_only.fmu is a Model Exchange FMU only; the master needs a co-simulation FMU")
+""",
+        )
+    assert_one_line_error(
+        invoke(runner, "run", "--fmu", str(path), "--no-logs"),
+        "me_only.fmu is a Model Exchange FMU only; the master needs a co-simulation FMU",
+    )
 
 
 def test_view_refuses_what_is_not_a_recording(runner, tmp_path):
@@ -123,4 +135,6 @@ def test_view_refuses_what_is_not_a_recording(runner, tmp_path):
     assert_one_line_error(invoke(runner, "view", str(missing)), f"recording '{missing}' does not exist")
     other = tmp_path / "run.mcap"
     other.write_bytes(b"")
-    assert_one_line_error(invoke(runner, "view", str(other)), f"'{other}' is not a Rerun recording: expected a .rrd file")
+    assert_one_line_error(
+        invoke(runner, "view", str(other)), f"'{other}' is not a Rerun recording: expected a .rrd file"
+    )

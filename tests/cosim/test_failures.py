@@ -92,7 +92,10 @@ def test_interrupt_keeps_the_logs(tmp_path):
     env = dict(os.environ, COSIM_PROGRESS="0")
     proc = subprocess.Popen(
         [sys.executable, "-m", "cosim", "run", "--set", "duration=3600.0", "--out", str(stem)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
     )
     deadline = time.monotonic() + 60
     while not stem.with_suffix(".mcap").exists() and time.monotonic() < deadline:

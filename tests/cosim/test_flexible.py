@@ -14,12 +14,14 @@ M1, M2, K, C, B1, B2, KF, DT = 3.0, 2.0, 1e4, 2.0, 30.0, 1.0, 20.0, 0.01  # the 
 
 def exact_poles() -> np.ndarray:
     """Poles of the exact ZOH model of the linear two-mass axis, state [x1, v1, x2, v2]."""
-    A = np.array([
-        [0, 1, 0, 0],
-        [-K / M1, -(B1 + C) / M1, K / M1, C / M1],
-        [0, 0, 0, 1],
-        [K / M2, C / M2, -K / M2, -(B2 + C) / M2],
-    ])
+    A = np.array(
+        [
+            [0, 1, 0, 0],
+            [-K / M1, -(B1 + C) / M1, K / M1, C / M1],
+            [0, 0, 0, 1],
+            [K / M2, C / M2, -K / M2, -(B2 + C) / M2],
+        ]
+    )
     return np.linalg.eigvals(expm(A * DT))
 
 
@@ -31,15 +33,22 @@ def test_the_shipped_model_is_what_identification_finds():
     import models
 
     fmu = models.ensure_fmu("flexible_axis", 2)
-    found = idm.identify(fmu, Mapping("motor_current", "load_position", None, None), order=4, dt=DT,
-                         parameters={"friction": "off"}, settings=idm.IdentifySettings(clock=0.02))
+    found = idm.identify(
+        fmu,
+        Mapping("motor_current", "load_position", None, None),
+        order=4,
+        dt=DT,
+        parameters={"friction": "off"},
+        settings=idm.IdentifySettings(clock=0.02),
+    )
     np.testing.assert_allclose(sorted_poles(found.poles), sorted_poles(exact_poles()), rtol=1e-4, atol=1e-6)
     resonance = [p for p in found.poles if p.imag > 0][0]
     assert abs(np.log(resonance)) / (2 * np.pi * DT) == pytest.approx(14.5, abs=0.1)  # Hz
     assert found.dc_gain == pytest.approx(KF / (B1 + B2), rel=1e-3)  # m/s per A
     shipped = scenario.load("flexible").controller.model
-    np.testing.assert_allclose(sorted_poles(np.linalg.eigvals(np.array(shipped.A))), sorted_poles(exact_poles()),
-                               rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(
+        sorted_poles(np.linalg.eigvals(np.array(shipped.A))), sorted_poles(exact_poles()), rtol=1e-4, atol=1e-6
+    )
 
 
 STUCK_MODE_HZ = np.sqrt(K / M2) / (2 * np.pi)  # the load ringing on a held motor, 11.25 Hz

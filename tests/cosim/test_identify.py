@@ -114,14 +114,15 @@ def test_integrator_setting_puts_a_pole_at_one(fmu: Path) -> None:
 def test_same_seed_same_experiment_other_seed_other(fmu: Path, frictionless: idm.Identification) -> None:
     again = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"})
     assert np.array_equal(again.y, frictionless.y)
-    other = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"},
-                         settings=idm.IdentifySettings(seed=2))
+    other = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"}, settings=idm.IdentifySettings(seed=2))
     assert not np.array_equal(other.excitation, frictionless.excitation)
 
 
 def test_leaving_the_band_stops_the_experiment(fmu: Path) -> None:
     settings = idm.IdentifySettings(band=0.005)
-    with pytest.raises(idm.ExperimentError, match=r"^the axis left the position band 0 \+- 0\.005 m at t = \d+\.\d\d s") as info:
+    with pytest.raises(
+        idm.ExperimentError, match=r"^the axis left the position band 0 \+- 0\.005 m at t = \d+\.\d\d s"
+    ) as info:
         idm.identify(fmu, MAPPING, parameters={"friction_model": "off"}, settings=settings)
     assert "\n" not in str(info.value)
     assert isinstance(info.value, RuntimeError)
@@ -133,7 +134,10 @@ def test_leaving_the_band_stops_the_experiment(fmu: Path) -> None:
         (dict(order=0), r"^order: expected an integer >= 1 but found 0$"),
         (dict(order=2.0), r"^order: expected an integer >= 1 but found 2\.0$"),
         (dict(dt=0.0), r"^dt: expected a positive sample time in s but found 0\.0$"),
-        (dict(settings=idm.IdentifySettings(duration=0.5)), r"^not enough data: 35 estimation and 15 validation samples"),
+        (
+            dict(settings=idm.IdentifySettings(duration=0.5)),
+            r"^not enough data: 35 estimation and 15 validation samples",
+        ),
     ],
 )
 def test_identify_errors(fmu: Path, kwargs: dict, message: str) -> None:
@@ -225,7 +229,9 @@ def test_model_table_has_the_keys_of_a_scenarios_controller_model(tmp_path: Path
 
 def test_read_model_reads_the_papers_model(tmp_path: Path) -> None:
     path = tmp_path / "paper.toml"
-    path.write_text("[model]\ndt = 0.01\nA = [[1.8311, -0.8311], [1, 0]]\nB = [[0.0156], [0]]\nC = [[0.0144, 0.0101]]\n")
+    path.write_text(
+        "[model]\ndt = 0.01\nA = [[1.8311, -0.8311], [1, 0]]\nB = [[0.0156], [0]]\nC = [[0.0144, 0.0101]]\n"
+    )
     model = idm.read_model(path)
     assert np.array_equal(model.A, ctl.PAPER_MODEL.A) and np.array_equal(model.B, ctl.PAPER_MODEL.B)
     assert np.array_equal(model.C, ctl.PAPER_MODEL.C) and model.dt == 0.01
@@ -242,7 +248,10 @@ GOOD = {"dt": "0.01", "A": "[[1.8311, -0.8311], [1, 0]]", "B": "[[0.0156], [0]]"
         (dict(C="[[0.0144], [0.0101]]"), r"/m\.toml: model\.C: expected \(1, 2\) but found \(2, 1\)$"),
         (dict(A="[[1, 2, 3], [4, 5, 6]]"), r"/m\.toml: model\.A: expected a square matrix but found shape \(2, 3\)$"),
         (dict(A="[[1, 2], [3]]"), r"/m\.toml: model\.A \(line \d\): expected a matrix \(rows of equal length\), found"),
-        (dict(A='[["a", 0], [1, 0]]'), r"/m\.toml: model\.A\.0\.0 \(line \d\): expected a number, found the string 'a'$"),
+        (
+            dict(A='[["a", 0], [1, 0]]'),
+            r"/m\.toml: model\.A\.0\.0 \(line \d\): expected a number, found the string 'a'$",
+        ),
         (dict(A="[1, 0]"), r"/m\.toml: model\.A\.0 \(line \d\): expected a list, found int 1$"),
         (dict(C="[[nan, 0.0101]]"), r"/m\.toml: model\.C: expected finite values"),
         (dict(dt="-0.01"), r"/m\.toml: model\.dt \(line \d\): expected a positive sample time, found -0\.01$"),

@@ -14,7 +14,6 @@ from cosim.recorders import read_mcap, read_mcap_summary, read_rrd
 
 KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
 PAPER_MOVE = ("motor", "paper")  # the built-in scenarios of the paper's move on the linear motor
-PUBLISHED_ENERGY = {"offset-free-eompc": 122.52, "eompc": 139.04, "offset-free-mpc": 200.81}
 
 
 @pytest.fixture(scope="module")
@@ -69,10 +68,9 @@ def test_offset_free_mpc_saturates_and_spends_the_most(runs, name):
 
 
 def test_paper_scenario_reproduces_table_one(runs):
+    # The energies, pinned and against the published band: test_reference_figures.py.
     energies = {kind: runs["paper", kind].summary.energy_A2 for kind in KINDS}
-    for kind, published in PUBLISHED_ENERGY.items():
-        assert energies[kind] == pytest.approx(published, rel=0.15), kind
-    assert energies["offset-free-eompc"] <= 0.85 * energies["offset-free-mpc"]
+    assert energies["offset-free-eompc"] <= 0.70 * energies["offset-free-mpc"]
     # The disturbance estimate converges to d(0.2 m, +) = 0.369 A (Fig. 6).
     for kind in ("offset-free-eompc", "offset-free-mpc"):
         s = runs["paper", kind].summary

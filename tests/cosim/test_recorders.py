@@ -25,14 +25,15 @@ from cosim.recorders import (
     Recorder,
     RecorderError,
     RerunRecorder,
+    mcapfile,
     open_recorders,
     read_mcap,
     read_mcap_run_info,
     read_mcap_summary,
     read_rrd,
     read_rrd_summary,
+    rrd,
 )
-from cosim.recorders import mcapfile, rrd
 from cosim.recorders.mcapfile import format_fixed
 from cosim.recorders.rrd import PANELS, PLAN_ENTITIES
 from cosim.signals import SCALAR_FIELDS
@@ -60,7 +61,12 @@ def rerun_cli(*args: str) -> subprocess.CompletedProcess:
 def run_files(tmp_path_factory, synthetic):
     samples = synthetic.run(N)
     stem = tmp_path_factory.mktemp("logs") / "sub" / "paper-offset-free-eompc"
-    summary = {"energy": 122.52, "rms_error_m": 1e-6, "per_move": [{"settling_time_s": 0.15}], "nan_figure": float("nan")}
+    summary = {
+        "energy": 122.52,
+        "rms_error_m": 1e-6,
+        "per_move": [{"settling_time_s": 0.15}],
+        "nan_figure": float("nan"),
+    }
     rrd, mcap = synthetic.record(stem, samples, synthetic.info(), summary=summary)
     return samples, rrd, mcap, summary
 
@@ -99,7 +105,9 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
         rows = [c.to_record_batch().column("Scalars:scalars") for c in temporal if c.entity_path == "/" + entity]
         assert sum(len(r) for r in rows) == N and all(set(r.value_lengths().to_pylist()) == {len(series)} for r in rows)
         styles = [c.to_record_batch() for c in chunks if c.is_static and c.entity_path == "/" + entity]
-        assert [n for b in styles for n in b.column("SeriesLines:names").flatten().to_pylist()] == [n for _, n, _ in series]
+        assert [n for b in styles for n in b.column("SeriesLines:names").flatten().to_pylist()] == [
+            n for _, n, _ in series
+        ]
     # The plans: one bar chart per step over the time ahead; the static part must hold no values
     # (static data hides the temporal data of the same component).
     plan_chunks = [c for c in reader.stream().to_chunks() if c.entity_path == "/plan/position"]
@@ -120,7 +128,9 @@ def test_read_rrd_reads_the_earlier_layout_of_one_entity_per_series(tmp_path, sy
         for part in (samples[:100], samples[100:]):  # two batches
             t = np.array([round(s.t * 1e9) for s in part], dtype="timedelta64[ns]")
             rec.send_columns(
-                entity, indexes=[rr.TimeColumn("sim_time", duration=t)], columns=rr.Scalars.columns(scalars=written(part, field))
+                entity,
+                indexes=[rr.TimeColumn("sim_time", duration=t)],
+                columns=rr.Scalars.columns(scalars=written(part, field)),
             )
     rec.flush()
     rec.disconnect()
@@ -139,9 +149,20 @@ def test_mcap_passes_rerun_mcap_check_and_the_mcap_reader(run_files):
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
         topics = {channel.topic: cid for cid, channel in summary.channels.items()}
-        assert set(topics) == {"/position", "/current", "/disturbance", "/horizon", "/solver", "/plan", "/run_info", "/summary"}
+        assert set(topics) == {
+            "/position",
+            "/current",
+            "/disturbance",
+            "/horizon",
+            "/solver",
+            "/plan",
+            "/run_info",
+            "/summary",
+        }
         counts = summary.statistics.channel_message_counts
-        assert all(counts[topics[t]] == N for t in ("/position", "/current", "/disturbance", "/horizon", "/solver", "/plan"))
+        assert all(
+            counts[topics[t]] == N for t in ("/position", "/current", "/disturbance", "/horizon", "/solver", "/plan")
+        )
         assert counts[topics["/summary"]] == 1 and counts[topics["/run_info"]] == 1
         # Indexed reading (what Foxglove does) gives the messages in time order.
         times = [m.log_time for _, _, m in reader.iter_messages(topics=["/position"])]
@@ -227,7 +248,9 @@ def test_mcap_summary_indexes_every_chunk_of_the_file(tmp_path, synthetic):
     recorder.close(summary={"energy": 1.0})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]  # the spool of the index is gone
     with open(tmp_path / "run.mcap", "rb") as stream:
-        chunks = [r for r in StreamReader(stream, emit_chunks=True, validate_crcs=True).records if isinstance(r, McapChunk)]
+        chunks = [
+            r for r in StreamReader(stream, emit_chunks=True, validate_crcs=True).records if isinstance(r, McapChunk)
+        ]
     with open(tmp_path / "run.mcap", "rb") as stream:
         streamed = [r for r in StreamReader(stream, validate_crcs=True).records if isinstance(r, Message)]
     assert len(chunks) == 32 and len(streamed) == 6 * N + 2  # with /run_info and /summary
@@ -238,12 +261,17 @@ def test_mcap_summary_indexes_every_chunk_of_the_file(tmp_path, synthetic):
         assert summary.statistics.chunk_count == len(summary.chunk_indexes) == len(chunks)
         for index, chunk in zip(summary.chunk_indexes, chunks):
             assert data[index.chunk_start_offset] == 0x06  # a Chunk record starts there
-            assert (index.message_start_time, index.message_end_time) == (chunk.message_start_time, chunk.message_end_time)
+            assert (index.message_start_time, index.message_end_time) == (
+                chunk.message_start_time,
+                chunk.message_end_time,
+            )
             assert all(data[offset] == 0x07 for offset in index.message_index_offsets.values())  # Message Index
         # Indexed reading seeks through the chunk index to every message.
         indexed = [m for _, _, m in reader.iter_messages()]
     key = lambda m: (m.log_time, m.channel_id)  # noqa: E731
-    assert sorted(map(key, indexed)) == sorted(map(key, streamed)) and [m.log_time for m in indexed] == sorted(m.log_time for m in indexed)
+    assert sorted(map(key, indexed)) == sorted(map(key, streamed)) and [m.log_time for m in indexed] == sorted(
+        m.log_time for m in indexed
+    )
 
 
 def test_mcap_writer_keeps_no_memory_per_chunk(tmp_path, synthetic):
@@ -325,7 +353,9 @@ def test_summary_and_run_info_are_recorded(run_files):
 
 
 def test_format_fixed_writes_json_numbers_to_a_nanounit():
-    values = np.array([[0.0, -0.0, 1e-10, -5e-10, 0.2, -0.2, 2.999999999, -999.5, np.nan, np.inf, -np.inf, 123.456789012]])
+    values = np.array(
+        [[0.0, -0.0, 1e-10, -5e-10, 0.2, -0.2, 2.999999999, -999.5, np.nan, np.inf, -np.inf, 123.456789012]]
+    )
     text = b"[" + format_fixed(values)[0] + b"]"
     back = np.array([np.nan if v is None else v for v in json.loads(text)])
     finite = np.isfinite(values[0])

@@ -48,19 +48,33 @@ def test_relative_fmu_paths_resolve_next_to_the_file(tmp_path):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ('name = "x"\nduration = 1.0\n[controller]\nn_maxx = 3\n',
-         "controller.n_maxx (line 4): unknown key 'n_maxx' (did you mean 'n_max'?)"),
+        (
+            'name = "x"\nduration = 1.0\n[controller]\nn_maxx = 3\n',
+            "controller.n_maxx (line 4): unknown key 'n_maxx' (did you mean 'n_max'?)",
+        ),
         ('name = "x"\nduration = "long"\n', "duration (line 2): expected a number, found the string 'long'"),
         ('name = "x"\n', "top level: missing key 'duration'"),
-        ('name = "x"\nduration = 1.0\n[controller]\nn_max = 8.5\n',
-         "controller.n_max (line 4): expected an integer, found float 8.5"),
-        ('name = "x"\nduration = 1.0\n\n[[moves]]\ntime = 0.1\ntarget = 0.3\nmotion_time = 0.5\n',
-         "moves.0.target (line 6): target 0.3 m is outside the position bounds [-0.25, 0.25] m"),
-        ('name = "x"\nduration = 1.0\n[[moves]]\ntime = 0.1\ntarget = 0.1\n',
-         "moves.0 (line 3): missing key 'motion_time'"),
-        ('name = "x"\nduration = 1.0\n[logs]\nrrd = "yes"\n', "logs.rrd (line 4): expected true or false, found the string 'yes'"),
+        (
+            'name = "x"\nduration = 1.0\n[controller]\nn_max = 8.5\n',
+            "controller.n_max (line 4): expected an integer, found float 8.5",
+        ),
+        (
+            'name = "x"\nduration = 1.0\n\n[[moves]]\ntime = 0.1\ntarget = 0.3\nmotion_time = 0.5\n',
+            "moves.0.target (line 6): target 0.3 m is outside the position bounds [-0.25, 0.25] m",
+        ),
+        (
+            'name = "x"\nduration = 1.0\n[[moves]]\ntime = 0.1\ntarget = 0.1\n',
+            "moves.0 (line 3): missing key 'motion_time'",
+        ),
+        (
+            'name = "x"\nduration = 1.0\n[logs]\nrrd = "yes"\n',
+            "logs.rrd (line 4): expected true or false, found the string 'yes'",
+        ),
         ('name = "x"\nduration = -1.0\n', "duration (line 2): expected a positive run length in seconds, found -1.0"),
-        ('name = "x"\nduration = 1.0\n[plant]\nfmi_version = 4\n', "plant.fmi_version (line 4): expected 2 or 3, found 4"),
+        (
+            'name = "x"\nduration = 1.0\n[plant]\nfmi_version = 4\n',
+            "plant.fmi_version (line 4): expected 2 or 3, found 4",
+        ),
     ],
 )
 def test_bad_files_name_the_key_and_line(tmp_path, text, message):
@@ -83,7 +97,10 @@ def test_malformed_toml_gives_the_line(tmp_path):
     [
         ("nonsense", "bad --set 'nonsense': expected key=value, for example plant.parameters.mass=5.5"),
         ("moves.3.target=0.1", "bad --set 'moves.3.target=0.1': moves.3 needs an index below 1"),
-        ("controller.n_min=two", "scenario 'paper': controller.n_min (from --set): expected an integer, found the string 'two'"),
+        (
+            "controller.n_min=two",
+            "scenario 'paper': controller.n_min (from --set): expected an integer, found the string 'two'",
+        ),
     ],
 )
 def test_bad_overrides(override, message):
@@ -93,7 +110,9 @@ def test_bad_overrides(override, message):
 
 
 def test_unknown_scenario_and_missing_file(tmp_path):
-    with pytest.raises(sc.ScenarioError, match=r"^unknown scenario 'nope': expected a file or one of motor, paper, flexible$"):
+    with pytest.raises(
+        sc.ScenarioError, match=r"^unknown scenario 'nope': expected a file or one of motor, paper, flexible$"
+    ):
         sc.load("nope")
     missing = tmp_path / "missing.toml"
     with pytest.raises(sc.ScenarioError, match=f"^scenario file '{re.escape(str(missing))}' does not exist$"):
@@ -109,14 +128,23 @@ def test_by_kind_tunes_one_controller_and_is_checked():
     assert s.controller_for().kind == "offset-free-eompc"
     assert s.controller_for("eompc").kind == "eompc"
     for override, message in (
-        ("controller.by_kind.pid.n_min=3",
-         "controller.by_kind.pid (from --set): unknown controller kind 'pid', expected one of "
-         "offset-free-eompc, eompc, offset-free-mpc"),
-        ("controller.by_kind.eompc.kind=eompc", "controller.by_kind.eompc.kind (from --set): 'kind' cannot be set per kind"),
-        ("controller.by_kind.eompc.n_mn=3",
-         "controller.by_kind.eompc.n_mn (from --set): unknown key 'n_mn' (did you mean 'n_min'?)"),
-        ("controller.by_kind.eompc.y_max=0.1",
-         "moves.0.target (line 56): target 0.2 m is outside the position bounds [-0.25, 0.1] m"),
+        (
+            "controller.by_kind.pid.n_min=3",
+            "controller.by_kind.pid (from --set): unknown controller kind 'pid', expected one of "
+            "offset-free-eompc, eompc, offset-free-mpc",
+        ),
+        (
+            "controller.by_kind.eompc.kind=eompc",
+            "controller.by_kind.eompc.kind (from --set): 'kind' cannot be set per kind",
+        ),
+        (
+            "controller.by_kind.eompc.n_mn=3",
+            "controller.by_kind.eompc.n_mn (from --set): unknown key 'n_mn' (did you mean 'n_min'?)",
+        ),
+        (
+            "controller.by_kind.eompc.y_max=0.1",
+            "moves.0.target (line 56): target 0.2 m is outside the position bounds [-0.25, 0.1] m",
+        ),
     ):
         with pytest.raises(sc.ScenarioError) as info:
             sc.load("motor", [override])

@@ -19,8 +19,7 @@ from scipy.linalg import expm
 from scipy.optimize import linprog
 
 from cosim.scenario import ScenarioError
-from cosim.sweep import (RESULTS, TIMING_COLUMNS, SweepError, figure_columns, parse_vary, sweep,
-                         time_optimal_limit)
+from cosim.sweep import RESULTS, TIMING_COLUMNS, SweepError, figure_columns, parse_vary, sweep, time_optimal_limit
 
 # The FMU's mass-damper (SPEC section 2): m x'' = Kf u - b x', x = [position, velocity].
 MASS, DAMPING, FORCE_CONSTANT, DT = 5.0, 92.5, 20.93, 0.01
@@ -67,7 +66,8 @@ def nominal(tmp_path_factory) -> Path:
     """The paper's move on the nominal model: no friction, no noise, the controller's model exact."""
     a, b = zoh()
     path = tmp_path_factory.mktemp("scenario") / "nominal.toml"
-    path.write_text(f"""name = "nominal"
+    path.write_text(
+        f"""name = "nominal"
 duration = 1.5
 [plant]
 fmu = "builtin:linear_motor"
@@ -92,7 +92,9 @@ target = {TARGET}
 motion_time = 0.6
 [noise]
 std = 0.0
-""", encoding="utf-8")
+""",
+        encoding="utf-8",
+    )
     return path
 
 
@@ -122,11 +124,13 @@ def fmu_dirs(tmp: Path) -> list[Path]:
 
 def comparable(rows: list[dict], error_time: bool = True) -> dict[str, dict]:
     """Rows by run id without the timing columns; `error_time=False` drops the time from error texts."""
+
     def error(text: str) -> str:
         return text if error_time else re.sub(r" at t = [0-9.e+-]+ s", "", text)
 
-    return {r["run_id"]: {k: error(v) if k == "error" else v for k, v in r.items() if k not in TIMING_COLUMNS}
-            for r in rows}
+    return {
+        r["run_id"]: {k: error(v) if k == "error" else v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows
+    }
 
 
 @pytest.fixture(scope="module")
@@ -149,8 +153,13 @@ def test_ranges_are_exact_decimals_and_include_the_stop():
     assert parse_vary("moves.0.motion_time=0.8:0.6:-0.1").values == (0.8, 0.7, 0.6)
     assert parse_vary("plant.parameters.mass=4.5,5,5.5").values == (4.5, 5, 5.5)
     assert parse_vary("plant.parameters.friction_model=off,paper").values == ("off", "paper")
-    for bad in ("moves.0.motion_time=0.1:0.2", "moves.0.motion_time=0.1:0.5:0", "moves.0.motion_time=0.5:0.1:0.1",
-                "moves.0.motion_time", "=1,2"):
+    for bad in (
+        "moves.0.motion_time=0.1:0.2",
+        "moves.0.motion_time=0.1:0.5:0",
+        "moves.0.motion_time=0.5:0.1:0.1",
+        "moves.0.motion_time",
+        "=1,2",
+    ):
         with pytest.raises(SweepError, match="bad --vary"):
             parse_vary(bad)
 
@@ -167,8 +176,9 @@ def test_a_bad_grid_point_fails_before_any_run(tmp_path):
 
 def test_energy_against_motion_time_follows_the_minimum_energy_move(nominal, tmp_path, worker_tmp):
     watch = Watch(worker_tmp)
-    result = sweep(nominal, ["moves.0.motion_time=0.15:0.8:0.05"], controllers=KINDS, workers=2, out=tmp_path,
-                   progress=watch)
+    result = sweep(
+        nominal, ["moves.0.motion_time=0.15:0.8:0.05"], controllers=KINDS, workers=2, out=tmp_path, progress=watch
+    )
     assert result.executed == 28 and result.failed == 0
     k_min = shortest_feasible()
     assert k_min == 37  # 0.37 s for 0.2 m under |u| <= 3 A
@@ -215,8 +225,15 @@ def test_a_failing_grid_point_is_recorded_and_the_others_complete(paper_local, w
     result, watch = paper_local
     assert len(result.rows) == 12 and result.executed == 12 and result.failed == 4
     for row in result.rows:
-        assert set(row) == {"run_id", "plant.parameters.mass", "controller", "seed", "status", "error",
-                            *figure_columns(1)}
+        assert set(row) == {
+            "run_id",
+            "plant.parameters.mass",
+            "controller",
+            "seed",
+            "status",
+            "error",
+            *figure_columns(1),
+        }
         if row["plant.parameters.mass"] == -1:
             assert row["status"] == "failed"
             assert "mass = -1 is out of range" in row["error"], row["error"]
@@ -237,8 +254,9 @@ def paper_dask(tmp_path_factory, worker_tmp):
     distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed")
     out = tmp_path_factory.mktemp("paper-dask")
     watch = Watch(worker_tmp)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         result = sweep("paper", **PAPER_GRID, scheduler=cluster, out=out, progress=watch)
     return result, watch
 

@@ -18,8 +18,17 @@ OUTPUTS = ("load_position", "load_velocity", "motor_position", "motor_velocity",
 Sim = partial(_Sim, input_name=INPUT, outputs=OUTPUTS)
 """A flexible-axis FMU instance: Sim(unzip_dir, description, version)."""
 
-DEFAULTS = dict(motor_mass=3.0, load_mass=2.0, stiffness=1.0e4, coupling_damping=2.0, motor_damping=30.0,
-                load_damping=1.0, force_constant=20.0, coulomb_current=0.2, static_current=0.2)
+DEFAULTS = dict(
+    motor_mass=3.0,
+    load_mass=2.0,
+    stiffness=1.0e4,
+    coupling_damping=2.0,
+    motor_damping=30.0,
+    load_damping=1.0,
+    force_constant=20.0,
+    coulomb_current=0.2,
+    static_current=0.2,
+)
 """The documented default parameters (README.md), which the model descriptions must carry."""
 
 
@@ -28,12 +37,14 @@ def state_matrices(p: dict = DEFAULTS) -> tuple[np.ndarray, np.ndarray]:
     load_velocity), input the motor current."""
     m1, m2, k, c = p["motor_mass"], p["load_mass"], p["stiffness"], p["coupling_damping"]
     b1, b2, kf = p["motor_damping"], p["load_damping"], p["force_constant"]
-    a = np.array([
-        [0.0, 1.0, 0.0, 0.0],
-        [-k / m1, -(b1 + c) / m1, k / m1, c / m1],
-        [0.0, 0.0, 0.0, 1.0],
-        [k / m2, c / m2, -k / m2, -(c + b2) / m2],
-    ])
+    a = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-k / m1, -(b1 + c) / m1, k / m1, c / m1],
+            [0.0, 0.0, 0.0, 1.0],
+            [k / m2, c / m2, -k / m2, -(c + b2) / m2],
+        ]
+    )
     return a, np.array([0.0, kf / m1, 0.0, 0.0])
 
 

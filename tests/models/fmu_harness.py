@@ -32,8 +32,15 @@ class Sim:
     """One FMU instance, FMI 2.0 or 3.0, addressed by variable name; `run` drives the input `input_name`
     and returns the `outputs`."""
 
-    def __init__(self, unzip_dir: Path, description, version: int, input_name: str, outputs: tuple[str, ...],
-                 start_time: float = 0.0):
+    def __init__(
+        self,
+        unzip_dir: Path,
+        description,
+        version: int,
+        input_name: str,
+        outputs: tuple[str, ...],
+        start_time: float = 0.0,
+    ):
         self.version = version
         self.input_name = input_name
         self.output_names = outputs

@@ -15,8 +15,19 @@ from models.build import find_compiler
 
 HERE = Path(__file__).resolve().parent
 CYCLES = 3000
-FLAGS = ["-std=c99", "-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
-ENV = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
+FLAGS = [
+    "-std=c99",
+    "-g",
+    "-O1",
+    "-fno-omit-frame-pointer",
+    "-fsanitize=address,undefined",
+    "-fno-sanitize-recover=all",
+]
+ENV = {
+    **os.environ,
+    "ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1:abort_on_error=0",
+    "UBSAN_OPTIONS": "print_stacktrace=1",
+}
 
 
 def sanitizer_compiler(folder: Path) -> list[str]:
@@ -24,13 +35,21 @@ def sanitizer_compiler(folder: Path) -> list[str]:
     compiler = find_compiler()
     probe = folder / "probe.c"
     probe.write_text("#include <stdlib.h>\nint main(void){char *p = malloc(4); p[4] = 1; free(p); return 0;}\n")
-    built = subprocess.run([*compiler, "-g", "-fsanitize=address", str(probe), "-o", str(folder / "probe")],
-                           capture_output=True, text=True, timeout=120)
+    built = subprocess.run(
+        [*compiler, "-g", "-fsanitize=address", str(probe), "-o", str(folder / "probe")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     if built.returncode != 0:
-        pytest.skip(f"AddressSanitizer runtime is not available ({compiler[0]}: {built.stderr.strip().splitlines()[-1:]})")
+        pytest.skip(
+            f"AddressSanitizer runtime is not available ({compiler[0]}: {built.stderr.strip().splitlines()[-1:]})"
+        )
     ran = subprocess.run([str(folder / "probe")], capture_output=True, text=True, env=ENV, timeout=60)
     if "AddressSanitizer" not in ran.stderr:
-        pytest.skip(f"AddressSanitizer does not report in this environment (exit {ran.returncode}: {ran.stderr[-200:]!r})")
+        pytest.skip(
+            f"AddressSanitizer does not report in this environment (exit {ran.returncode}: {ran.stderr[-200:]!r})"
+        )
     return compiler
 
 
@@ -40,9 +59,23 @@ def run_sanitized(compiler: list[str], unzip_dir: Path, version: int, folder: Pa
     driver = folder / f"driver{version}"
     c_files = sorted(str(p) for p in sources.glob("*.c"))
     built = subprocess.run(
-        [*compiler, *FLAGS, "-Wall", "-Wextra", f"-DFMI_MAJOR={version}", "-I", str(sources),
-         str(HERE / "sanitizer_driver.c"), *c_files, "-lm", "-o", str(driver)],
-        capture_output=True, text=True, timeout=120,
+        [
+            *compiler,
+            *FLAGS,
+            "-Wall",
+            "-Wextra",
+            f"-DFMI_MAJOR={version}",
+            "-I",
+            str(sources),
+            str(HERE / "sanitizer_driver.c"),
+            *c_files,
+            "-lm",
+            "-o",
+            str(driver),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert built.returncode == 0, built.stderr
     assert "warning" not in built.stderr, built.stderr

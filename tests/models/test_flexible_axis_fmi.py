@@ -21,10 +21,26 @@ from fmpy.validation import validate_fmu
 ERROR = 3
 HERE = Path(__file__).resolve().parent
 VALUE_REFERENCES = {
-    "time": 0, "motor_current": 1, "load_position": 10, "load_velocity": 11, "motor_position": 12,
-    "motor_velocity": 13, "friction_current": 14, "stuck": 15, "motor_mass": 20, "load_mass": 21, "stiffness": 22,
-    "coupling_damping": 23, "motor_damping": 24, "load_damping": 25, "force_constant": 26, "coulomb_current": 27,
-    "static_current": 28, "friction": 29, "initial_position": 30, "internal_step": 31,
+    "time": 0,
+    "motor_current": 1,
+    "load_position": 10,
+    "load_velocity": 11,
+    "motor_position": 12,
+    "motor_velocity": 13,
+    "friction_current": 14,
+    "stuck": 15,
+    "motor_mass": 20,
+    "load_mass": 21,
+    "stiffness": 22,
+    "coupling_damping": 23,
+    "motor_damping": 24,
+    "load_damping": 25,
+    "force_constant": 26,
+    "coulomb_current": 27,
+    "static_current": 28,
+    "friction": 29,
+    "initial_position": 30,
+    "internal_step": 31,
 }
 """As documented in models/flexible_axis/README.md."""
 
@@ -39,13 +55,24 @@ def test_archive_holds_the_plant_and_the_shared_glue(axis_fmus, version):
     assert axis_fmus[version].name == ("flexible_axis.fmu" if version == 2 else "flexible_axis_fmi3.fmu")
     names = set(zipfile.ZipFile(axis_fmus[version]).namelist())
     platform = "linux64" if version == 2 else "x86_64-linux"
-    assert {"modelDescription.xml", f"binaries/{platform}/flexible_axis.so", "sources/physics.c", "sources/plant.c",
-            "sources/instance.c", "sources/model_variables.h", f"sources/fmi{version}Functions.c"} <= names
+    assert {
+        "modelDescription.xml",
+        f"binaries/{platform}/flexible_axis.so",
+        "sources/physics.c",
+        "sources/plant.c",
+        "sources/instance.c",
+        "sources/model_variables.h",
+        f"sources/fmi{version}Functions.c",
+    } <= names
     assert not any(n.endswith(".csv") or "cogging" in n for n in names)  # nothing of the linear motor
     configuration = read_model_description(str(axis_fmus[version])).buildConfigurations[0]
     assert configuration.modelIdentifier == "flexible_axis"
-    assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c",
-                                                           f"fmi{version}Functions.c"]
+    assert configuration.sourceFileSets[0].sourceFiles == [
+        "physics.c",
+        "plant.c",
+        "instance.c",
+        f"fmi{version}Functions.c",
+    ]
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -63,10 +90,16 @@ def test_variables_value_references_units_and_defaults_are_the_documented_ones(a
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_simulate_fmu_runs_standalone(axis_fmus, version):
-    signal = np.array([(0.0, 0.0), (0.1, 1.0), (0.35, -0.8), (0.6, 0.0)],
-                      dtype=[("time", float), ("motor_current", float)])
-    result = fmpy.simulate_fmu(str(axis_fmus[version]), stop_time=1.0, output_interval=0.01, input=signal,
-                               start_values={"friction": 1, "initial_position": 0.1})
+    signal = np.array(
+        [(0.0, 0.0), (0.1, 1.0), (0.35, -0.8), (0.6, 0.0)], dtype=[("time", float), ("motor_current", float)]
+    )
+    result = fmpy.simulate_fmu(
+        str(axis_fmus[version]),
+        stop_time=1.0,
+        output_interval=0.01,
+        input=signal,
+        start_values={"friction": 1, "initial_position": 0.1},
+    )
     assert len(result) == 101
     assert result["time"][-1] == pytest.approx(1.0, abs=1e-12)
     assert result["load_position"][0] == 0.1
@@ -233,9 +266,19 @@ def test_fmu_state_restored_in_a_new_process_gives_bit_identical_outputs(axis_si
 
     (tmp_path / "state.bin").write_bytes(blob)
     child = subprocess.run(
-        [sys.executable, str(HERE / "restore_state.py"), str(axis_unzipped[version]), str(version),
-         str(tmp_path / "state.bin"), repr(t_saved), "flexible_axis"],
-        capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(HERE)},
+        [
+            sys.executable,
+            str(HERE / "restore_state.py"),
+            str(axis_unzipped[version]),
+            str(version),
+            str(tmp_path / "state.bin"),
+            repr(t_saved),
+            "flexible_axis",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(HERE)},
     )
     assert child.returncode == 0, child.stderr
     rows = [tuple(row) for row in json.loads(child.stdout)]

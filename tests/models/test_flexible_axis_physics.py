@@ -64,7 +64,9 @@ def test_friction_off_matches_exact_zoh_to_1e_9_m_over_1_s(axis_sim, version, h)
     assert abs(x[2]) > 0.1, "the test input must move the load"
     assert worst_position < 1e-9, f"max |x - x_zoh| = {worst_position:.3e} m"
     assert worst_velocity < 1e-9, f"max |v - v_zoh| = {worst_velocity:.3e} m/s"
-    print(f"FMI {version}, h = {h}: max |x - x_zoh| = {worst_position:.2e} m, max |v - v_zoh| = {worst_velocity:.2e} m/s")
+    print(
+        f"FMI {version}, h = {h}: max |x - x_zoh| = {worst_position:.2e} m, max |v - v_zoh| = {worst_velocity:.2e} m/s"
+    )
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -136,7 +138,7 @@ def test_a_0_15_m_move_in_0_5_s_needs_currents_well_inside_3_a(axis_sim):
     peak = float(np.max(np.abs(currents)))
     s = axis_sim(3, friction="off")
     s.run(list(currents), h)
-    print(f"minimum-energy 0.15 m in 0.5 s: peak {peak:.3f} A, rms {np.sqrt(np.mean(currents ** 2)):.3f} A")
+    print(f"minimum-energy 0.15 m in 0.5 s: peak {peak:.3f} A, rms {np.sqrt(np.mean(currents**2)):.3f} A")
     assert peak + DEFAULTS["coulomb_current"] < 1.5
     assert np.max(np.abs(states(s) - [0.15, 0.0, 0.15, 0.0])) < 1e-9
 
@@ -246,8 +248,11 @@ class Reference:
             if first is None:
                 return self.flow(x, held, a, left)
             lo, hi = ts[first], ts[first + 1]
-            t = hi if values[first] == 0 else brentq(lambda t: gauge(self.flow(x, held, a, t)), lo, hi,
-                                                     xtol=1e-20, rtol=8.9e-16)
+            t = (
+                hi
+                if values[first] == 0
+                else brentq(lambda t: gauge(self.flow(x, held, a, t)), lo, hi, xtol=1e-20, rtol=8.9e-16)
+            )
             y = self.flow(x, held, a, t)
             while held and not abs(self.net(y, i)) > fs and t < hi:
                 t = np.nextafter(t, hi)  # brentq may stop a rounding short of the breakaway

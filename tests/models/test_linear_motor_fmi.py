@@ -33,8 +33,13 @@ def test_validate_fmu_reports_no_problems(fmus, version):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_simulate_fmu_runs_standalone(fmus, version):
     signal = np.array([(0.0, 0.0), (0.2, 1.0), (0.6, -0.5)], dtype=[("time", float), ("u", float)])
-    result = fmpy.simulate_fmu(str(fmus[version]), stop_time=1.0, output_interval=0.01, input=signal,
-                               start_values={"friction_model": 1, "initial_position": 0.1})
+    result = fmpy.simulate_fmu(
+        str(fmus[version]),
+        stop_time=1.0,
+        output_interval=0.01,
+        input=signal,
+        start_values={"friction_model": 1, "initial_position": 0.1},
+    )
     assert len(result) == 101
     assert result["time"][-1] == pytest.approx(1.0, abs=1e-12)
     assert result["position"][0] == 0.1
@@ -168,8 +173,9 @@ def test_reset_gives_the_same_trajectory_again(sim, version, friction):
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-def test_fmu_state_restored_in_a_new_process_gives_bit_identical_outputs(sim, unzipped, descriptions, tmp_path,
-                                                                         version):
+def test_fmu_state_restored_in_a_new_process_gives_bit_identical_outputs(
+    sim, unzipped, descriptions, tmp_path, version
+):
     s = sim(version, friction_model="physical", initial_position=0.05, internal_step=7e-5)
     s.run(stick_slip_input(57), 0.01)
     state = s.fmu.getFMUState()
@@ -184,9 +190,18 @@ def test_fmu_state_restored_in_a_new_process_gives_bit_identical_outputs(sim, un
 
     (tmp_path / "state.bin").write_bytes(blob)
     child = subprocess.run(
-        [sys.executable, str(HERE / "restore_state.py"), str(unzipped[version]), str(version),
-         str(tmp_path / "state.bin"), repr(t_saved)],
-        capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(HERE)},
+        [
+            sys.executable,
+            str(HERE / "restore_state.py"),
+            str(unzipped[version]),
+            str(version),
+            str(tmp_path / "state.bin"),
+            repr(t_saved),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(HERE)},
     )
     assert child.returncode == 0, child.stderr
     rows = [tuple(row) for row in json.loads(child.stdout)]

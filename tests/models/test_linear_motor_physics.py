@@ -230,8 +230,14 @@ class PaperFlipReference:
         if hysteresis == 0.0:
             tau = self.t_turn
         else:
-            tau = brentq(lambda t: _flow(*self.state_a, self.f[1], t)[0] - self.x_flip, self.t_turn, self.t_turn + 1.0,
-                         xtol=1e-17, rtol=1e-15, maxiter=200)
+            tau = brentq(
+                lambda t: _flow(*self.state_a, self.f[1], t)[0] - self.x_flip,
+                self.t_turn,
+                self.t_turn + 1.0,
+                xtol=1e-17,
+                rtol=1e-15,
+                maxiter=200,
+            )
         self.t_flip = t_a + tau
         self.state_flip = (self.x_flip, _flow(*self.state_a, self.f[1], tau)[1])
 

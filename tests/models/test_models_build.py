@@ -26,11 +26,26 @@ def test_archives_carry_binaries_descriptions_and_sources(fmus):
     names2 = set(zipfile.ZipFile(fmus[2]).namelist())
     names3 = set(zipfile.ZipFile(fmus[3]).namelist())
     assert fmus[2].name == "linear_motor.fmu" and fmus[3].name == "linear_motor_fmi3.fmu"
-    common = {"modelDescription.xml", "sources/physics.c", "sources/plant.c", "sources/instance.c",
-              "sources/cogging.csv", "sources/cogging_table.h", "sources/model_variables.h"}
+    common = {
+        "modelDescription.xml",
+        "sources/physics.c",
+        "sources/plant.c",
+        "sources/instance.c",
+        "sources/cogging.csv",
+        "sources/cogging_table.h",
+        "sources/model_variables.h",
+    }
     assert common | {"binaries/linux64/linear_motor.so", "sources/fmi2Functions.c", "sources/fmi2Functions.h"} <= names2
-    assert common | {"binaries/x86_64-linux/linear_motor.so", "sources/fmi3Functions.c", "sources/fmi3Functions.h",
-                     "sources/buildDescription.xml"} <= names3
+    assert (
+        common
+        | {
+            "binaries/x86_64-linux/linear_motor.so",
+            "sources/fmi3Functions.c",
+            "sources/fmi3Functions.h",
+            "sources/buildDescription.xml",
+        }
+        <= names3
+    )
     assert not any("fmi3" in n for n in names2) and not any("fmi2" in n for n in names3)
     for version, glue in ((2, "fmi2Functions.c"), (3, "fmi3Functions.c")):
         configuration = read_model_description(str(fmus[version])).buildConfigurations[0]
@@ -40,8 +55,11 @@ def test_archives_carry_binaries_descriptions_and_sources(fmus):
 
 def test_generated_cogging_header_holds_the_csv_values_exactly(unzipped):
     header = (unzipped[2] / "sources" / "cogging_table.h").read_text()
-    csv = [line.split(",") for line in (PACKAGE / "linear_motor" / "cogging.csv").read_text().splitlines()
-           if line and not line.startswith("#")][1:]
+    csv = [
+        line.split(",")
+        for line in (PACKAGE / "linear_motor" / "cogging.csv").read_text().splitlines()
+        if line and not line.startswith("#")
+    ][1:]
     body_x = header.split("COGGING_X[COGGING_ROWS] = {")[1].split("};")[0]
     body_y = header.split("COGGING_Y[COGGING_ROWS] = {")[1].split("};")[0]
     assert [float(v) for v in body_x.split(",")] == [float(r[0]) for r in csv]
@@ -58,8 +76,23 @@ def test_sources_rebuild_into_an_fmu_that_gives_the_same_results(unzipped, tmp_p
     library = next((copy / "binaries").rglob("*.so"))
     library.unlink()
     compiler = build.find_compiler()
-    subprocess.run([*compiler, "-std=c99", "-O2", "-shared", "-fPIC", "-I", str(sources),
-                    *(str(sources / f) for f in files), "-o", str(library), "-lm"], check=True, timeout=120)
+    subprocess.run(
+        [
+            *compiler,
+            "-std=c99",
+            "-O2",
+            "-shared",
+            "-fPIC",
+            "-I",
+            str(sources),
+            *(str(sources / f) for f in files),
+            "-o",
+            str(library),
+            "-lm",
+        ],
+        check=True,
+        timeout=120,
+    )
     signal = np.array([(0.0, 0.8), (0.3, -0.2)], dtype=[("time", float), ("u", float)])
     rebuilt = fmpy.simulate_fmu(str(copy), stop_time=0.5, output_interval=0.01, input=signal)
     original = fmpy.simulate_fmu(str(unzipped[version]), stop_time=0.5, output_interval=0.01, input=signal)
@@ -91,7 +124,9 @@ def test_default_fmu_dir_follows_the_environment(monkeypatch, tmp_path):
 
 
 def test_bad_arguments_name_the_expected_values():
-    with pytest.raises(ValueError, match=r"plant: expected one of \('linear_motor', 'flexible_axis'\) but found 'two_mass'"):
+    with pytest.raises(
+        ValueError, match=r"plant: expected one of \('linear_motor', 'flexible_axis'\) but found 'two_mass'"
+    ):
         build.build_fmu("two_mass")
     with pytest.raises(ValueError, match="fmi_version: expected one of \\(2, 3\\) but found 1"):
         build.fmu_path("linear_motor", 1)
@@ -149,11 +184,20 @@ def test_builds_from_a_package_folder_that_it_does_not_write_to(tmp_path):
         print(" ".join(p.name for p in models.build_all({str(tmp_path / "out")!r})))
     """)
     env = {**os.environ, "PYTHONPATH": str(site), "PYTHONDONTWRITEBYTECODE": "1", "COSIM_FMU_DIR": ""}
-    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stderr
     assert sorted(str(p.relative_to(site)) for p in site.rglob("*")) == before
-    assert done.stdout.split() == ["linear_motor.fmu", "linear_motor_fmi3.fmu", "flexible_axis.fmu",
-                                   "flexible_axis_fmi3.fmu"]  # the linear motor first
+    assert done.stdout.split() == [
+        "linear_motor.fmu",
+        "linear_motor_fmi3.fmu",
+        "flexible_axis.fmu",
+        "flexible_axis_fmi3.fmu",
+    ]  # the linear motor first
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
-        "flexible_axis.fmu", "flexible_axis_fmi3.fmu", "linear_motor.fmu", "linear_motor_fmi3.fmu"]
+        "flexible_axis.fmu",
+        "flexible_axis_fmi3.fmu",
+        "linear_motor.fmu",
+        "linear_motor_fmi3.fmu",
+    ]
