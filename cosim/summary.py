@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.jsonsafe import json_safe
+
 
 @dataclass(frozen=True)
 class MoveSummary:
@@ -74,24 +76,15 @@ class RunSummary:
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
 
     def to_dict(self) -> dict:
-        return _clean(asdict(self))
+        result = json_safe(asdict(self))
+        assert isinstance(result, dict)
+        return result
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
 
     def write_json(self, path: Path) -> None:
         path.write_text(self.to_json() + "\n", encoding="utf-8")
-
-
-def _clean(value):
-    """JSON has no NaN: NaN and inf become None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
 
 
 def summarize(

@@ -51,7 +51,8 @@ from mcap.records import (
     SummaryOffset,
 )
 
-from cosim.recorders.base import FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, json_safe, time_to_ns
+from cosim.jsonsafe import json_safe
+from cosim.recorders.base import FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, time_to_ns
 from cosim.signals import RunInfo, Signals
 
 MAGIC = b"\x89MCAP0\r\n"

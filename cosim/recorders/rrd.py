@@ -45,7 +45,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import Chunk, RrdReader
 
-from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer, json_safe
+from cosim.jsonsafe import json_safe
+from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer
 from cosim.signals import RunInfo, Signals
 
 TIMELINE = "sim_time"
