@@ -1,7 +1,7 @@
 """Time a full control step (estimator, target, horizon search, QP) on the paper scenario.
 
-Replays Section V of the paper: the paper's identified model as the plant, the SPEC's paper-style
-input disturbance d = 0.30 dir + 0.1 A cogging (30 mm period, d(0.2 m, +) = 0.369 A; dir flips once
+Replays Section V of the paper: the paper's identified model as the plant, the paper-style input
+disturbance of docs/conventions.md §4 d = 0.30 dir + 0.1 A cogging (30 mm period, d(0.2 m, +) = 0.369 A; dir flips once
 the carriage has travelled 1 mm against it, as the plant FMU's paper friction model),
 0.5 um measurement noise, y_ref = 0.2 m requested at 0.4 s in 0.6 s, 2.5 s. For each controller
 it prints the wall time of ``Controller.step`` as median, p99 and max (microseconds), and, in the
@@ -20,30 +20,24 @@ import gc
 import time
 
 import numpy as np
+from controller_baselines import rebuild_every_sample, stepwise_maps
 
-from controller import (
-    KINDS,
-    PAPER_ESTIMATOR_GAIN,
-    PAPER_MODEL,
-    ControllerSettings,
-    EstimatorSettings,
-    Move,
-    make_controller,
-    reference_at,
-)
+import controller as ctl
+from controller.base import resolve_bounds
+from controller.prediction import Predictor
 
 DT = 0.01
 DURATION = 2.5
-MOVES = (Move(request_time=0.4, target=0.2, motion_time=0.6),)
+MOVES = (ctl.Move(request_time=0.4, target=0.2, motion_time=0.6),)
 NOISE = 0.5e-6
 COGGING_PHASE = np.arcsin(0.69) - 2.0 * np.pi * 0.2 / 0.03
 
-CONFIGS = (
-    ("prepared", dict(backend="fast")),
-    ("prepared", dict(backend="daqp")),
-    ("prepared", dict(backend="osqp")),
-    ("baseline: naive OSQP, set up every sample", dict(backend="osqp", rebuild_qp=True)),
-    ("baseline: dense DAQP, set up every sample", dict(backend="daqp", rebuild_qp=True)),
+CONFIGS = (  # (label, backend, QPs set up again at every solve)
+    ("prepared", "fast", False),
+    ("prepared", "daqp", False),
+    ("prepared", "osqp", False),
+    ("baseline: naive OSQP, set up every sample", "osqp", True),
+    ("baseline: dense DAQP, set up every sample", "daqp", True),
 )
 
 
@@ -51,13 +45,20 @@ def disturbance(y: float, direction: float) -> float:
     return 0.30 * direction + 0.1 * np.sin(2.0 * np.pi * y / 0.03 + COGGING_PHASE)
 
 
-def replay(kind: str, seed: int = 0, **overrides) -> dict:
-    est = EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN) if kind != "eompc" else EstimatorSettings()
-    ctrl = make_controller(kind, PAPER_MODEL, ControllerSettings(estimator=est, **overrides))
-    A, B, C = PAPER_MODEL.A, PAPER_MODEL.B, PAPER_MODEL.C
+def settings(kind: str, backend: str) -> ctl.ControllerSettings:
+    """The paper's settings: its estimator gain for the offset-free kinds (EOMPC places its own)."""
+    gain = ctl.EstimatorSettings(gain=ctl.PAPER_ESTIMATOR_GAIN) if kind != "eompc" else ctl.EstimatorSettings()
+    return ctl.ControllerSettings(estimator=gain, backend=backend)
+
+
+def replay(kind: str, backend: str, rebuild: bool, seed: int = 0) -> dict:
+    ctrl = ctl.make_controller(kind, ctl.PAPER_MODEL, settings(kind, backend))
+    if rebuild:
+        rebuild_every_sample(ctrl)
+    A, B, C = ctl.PAPER_MODEL.A, ctl.PAPER_MODEL.B, ctl.PAPER_MODEL.C
     rng = np.random.default_rng(seed)
     n_steps = int(round(DURATION / DT))
-    refs = [reference_at(MOVES, k * DT, DT, np.zeros(1)) for k in range(n_steps)]
+    refs = [ctl.reference_at(MOVES, k * DT, DT, np.zeros(1)) for k in range(n_steps)]
     noise = NOISE * rng.standard_normal(n_steps)
     x = np.zeros(2)
     direction, extreme = 1.0, 0.0  # the furthest point reached along the held direction
@@ -96,21 +97,24 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="replays per configuration; the best median is shown")
     args = parser.parse_args()
     print(f"paper scenario, {int(DURATION / DT)} samples, times of Controller.step in microseconds")
-    header = f"{'controller':<18} {'solver':<44} {'median':>8} {'p99':>8} {'max':>8} {'E [A^2]':>8} {'|e|(1s)':>9} {'rms end':>8} {'QPs max':>7}"
+    header = (
+        f"{'controller':<18} {'solver':<44} {'median':>8} {'p99':>8} {'max':>8} {'E [A^2]':>8} {'|e|(1s)':>9} "
+        f"{'rms end':>8} {'QPs max':>7}"
+    )
     print(header)
     print("-" * len(header))
-    for kind in KINDS:
+    for kind in ctl.KINDS:
         reference = None
-        for label, overrides in CONFIGS:
+        for label, backend, rebuild in CONFIGS:
             best = None
-            for r in range(args.repeat):
-                res = replay(kind, **overrides)
+            for _ in range(args.repeat):
+                res = replay(kind, backend, rebuild)
                 if best is None or res["median"] < best["median"]:
                     best = res
             if reference is None:
                 reference = best
             agree = np.array_equal(best["ns"], reference["ns"]) and np.max(np.abs(best["us"] - reference["us"])) < 1e-6
-            name = f"{overrides['backend']} ({label})" if label == "prepared" else label
+            name = f"{backend} ({label})" if label == "prepared" else label
             print(
                 f"{kind:<18} {name:<44} {best['median']:8.1f} {best['p99']:8.1f} {best['max']:8.1f} "
                 f"{best['energy']:8.2f} {best['err_1s'] * 1e3:7.3f}mm {best['rms_end'] * 1e6:6.2f}um "
@@ -128,43 +132,36 @@ def _ms(times: list[float]) -> str:
 def construction(repeat: int = 20) -> None:
     """make_controller per kind and backend, and the prediction maps of every horizon N_min..N_max
     cut from one Predictor against the baseline that simulates each N step by step."""
-    from controller.prediction import Predictor, stepwise_maps
-
     print(f"\nconstruction, milliseconds over {repeat} builds")
     header = f"{'controller':<18} {'what':<44} {'median':>8} {'p99':>8} {'max':>8}"
     print(header)
     print("-" * len(header))
-    for kind in KINDS:
+    for kind in ctl.KINDS:
         for backend in ("fast", "osqp"):
-            settings = ControllerSettings(
-                estimator=EstimatorSettings(gain=PAPER_ESTIMATOR_GAIN) if kind != "eompc" else EstimatorSettings(),
-                backend=backend,
-            )
+            kind_settings = settings(kind, backend)
             times = []
             for _ in range(repeat):
                 start = time.perf_counter()
-                make_controller(kind, PAPER_MODEL, settings)
+                ctl.make_controller(kind, ctl.PAPER_MODEL, kind_settings)
                 times.append(time.perf_counter() - start)
             print(f"{kind:<18} {'make_controller, ' + backend:<44} {_ms(times)}")
-    ctrl = make_controller("offset-free-eompc", PAPER_MODEL, ControllerSettings())
-    planner = ctrl.planner
-    horizons = range(planner.n_min, planner.n_max + 1)
+    ctrl = ctl.make_controller("offset-free-eompc", ctl.PAPER_MODEL, ctl.ControllerSettings())
+    aug, target, layout, bounds = ctrl.aug, ctrl.target, ctrl.layout, resolve_bounds(ctrl.model, ctrl.settings)
+    n_min, n_max = ctrl.settings.n_min, ctrl.n_max
+    horizons = range(n_min, n_max + 1)
+
+    def predictor_maps() -> None:
+        predictor = Predictor(aug, target, layout, bounds, n_max)
+        for N in horizons:
+            predictor.maps(N)
+
+    def stepwise() -> None:
+        for N in horizons:
+            stepwise_maps(aug, target, layout, bounds, N, n_max)
+
     for name, build in (
-        (
-            "maps of N = N_min..N_max: Predictor",
-            lambda: [
-                p.maps(N)
-                for p in [Predictor(planner.aug, planner.target, planner.layout, planner.bounds, planner.n_max)]
-                for N in horizons
-            ],
-        ),
-        (
-            "baseline: step-by-step per N",
-            lambda: [
-                stepwise_maps(planner.aug, planner.target, planner.layout, planner.bounds, N, planner.n_max)
-                for N in horizons
-            ],
-        ),
+        ("maps of N = N_min..N_max: Predictor", predictor_maps),
+        ("baseline: step-by-step per N", stepwise),
     ):
         times = []
         for _ in range(repeat):

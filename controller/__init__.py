@@ -1,15 +1,7 @@
 """Offset-free energy-optimal MPC (Wang and Swevers) and its two baselines: pure numpy/scipy and QP solvers."""
 
 from .base import KINDS, Controller, ControlStep, make_controller
-from .errors import (
-    ControllerError,
-    EstimatorError,
-    ModelError,
-    OffsetFreeError,
-    SettingsError,
-    ShapeError,
-    TargetError,
-)
+from .errors import ControllerError, EstimatorError, ModelError, OffsetFreeError, SettingsError, ShapeError, TargetError
 from .estimator import PAPER_ESTIMATOR_GAIN, bandwidth_poles
 from .model import PAPER_MODEL, LTIModel, augment
 from .reference import Move, Reference, reference_at
@@ -30,6 +22,9 @@ __all__ = [
     "BACKENDS",
     "ControlStep",
     "Controller",
+    "TargetCalculator",
+    "augment",
+    "bandwidth_poles",
     "ControllerError",
     "ShapeError",
     "ModelError",
@@ -37,7 +32,4 @@ __all__ = [
     "TargetError",
     "EstimatorError",
     "SettingsError",
-    "TargetCalculator",
-    "augment",
-    "bandwidth_poles",
 ]

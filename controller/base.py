@@ -8,20 +8,23 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
 from .estimator import design_estimator
 from .model import LTIModel, as_matrix, augment
 from .mpc import OffsetFreeMPCPlanner
+from .plan import Planner, PlannerSetup
 from .prediction import Bounds, Layout
 from .reference import Reference
 from .settings import ControllerSettings
 from .target import TargetCalculator
 
-__all__ = ["KINDS", "ControlStep", "Controller", "make_controller"]
+__all__ = ["KINDS", "ControlStep", "Controller", "make_controller", "resolve_bounds"]
 
 KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
 """``offset-free-eompc``: Problems C and D (Eq. 10-12) with disturbance states; ``eompc``: Problems A
@@ -38,7 +41,7 @@ class ControlStep:
     and :mod:`controller.mpc` for the fallback plans, which the text names).
     """
 
-    u: np.ndarray
+    u: NDArray[np.float64]
     """Input to apply now, u_0 of the plan (m,)."""
     n: int
     """Horizon chosen: the settling horizon N of Problem D (EOMPC kinds), N_max for the MPC."""
@@ -52,26 +55,26 @@ class ControlStep:
     """Iterations of the QP solvers this sample (0 when only closed forms were used)."""
     solve_time_s: float
     """Wall time of the whole step (estimator, target, horizon search, QP), in s."""
-    x_hat: np.ndarray
+    x_hat: NDArray[np.float64]
     """State estimate x_k|k (n,)."""
-    d_hat: np.ndarray
+    d_hat: NDArray[np.float64]
     """Disturbance estimate d_k|k (nd,); empty for EOMPC."""
-    u_ref: np.ndarray
+    u_ref: NDArray[np.float64]
     """Steady-state input target of Eq. (5) (m,)."""
-    u_plan: np.ndarray
+    u_plan: NDArray[np.float64]
     """Planned inputs u_0..u_(Nmax-1) (N_max, m)."""
-    y_plan: np.ndarray
+    y_plan: NDArray[np.float64]
     """Predicted outputs y_0..y_Nmax (N_max + 1, p)."""
 
 
-def _weight(name: str, value, size: int) -> np.ndarray:
+def _weight(name: str, value: Any, size: int) -> NDArray[np.float64]:
     arr = np.array(value, dtype=float)
     if arr.ndim == 0:
         return float(arr) * np.eye(size)
     return as_matrix(name, arr, (size, size)).copy()
 
 
-def _bound_vector(name: str, value, size: int) -> np.ndarray:
+def _bound_vector(name: str, value: Any, size: int) -> NDArray[np.float64]:
     arr = np.array(value, dtype=float)
     if arr.ndim == 0:
         return np.full(size, float(arr))
@@ -81,7 +84,8 @@ def _bound_vector(name: str, value, size: int) -> np.ndarray:
     return arr
 
 
-def _resolve_bounds(model: LTIModel, s: ControllerSettings) -> Bounds:
+def resolve_bounds(model: LTIModel, s: ControllerSettings) -> Bounds:
+    """The bounds of ``s`` against ``model``: E defaults to I, scalars are repeated, sizes checked."""
     m, n, p = model.m, model.n, model.p
     E = np.eye(m) if s.E is None else as_matrix("E", s.E, (None, m))
     e_is_identity = E.shape == (m, m) and np.array_equal(E, np.eye(m))
@@ -116,90 +120,77 @@ class Controller:
         self.estimator_poles = est.poles
         self.estimator_source = est.source
         self.target = TargetCalculator(aug)
-        bounds = _resolve_bounds(model, settings)
         layout = Layout(n=model.n, nd=aug.nd, m=model.m, p=model.p)
         self.layout = layout
+        setup = PlannerSetup(
+            model=aug,
+            target=self.target,
+            layout=layout,
+            bounds=resolve_bounds(model, settings),
+            n_max=settings.n_max,
+            backend=settings.backend,
+            warm_start=settings.warm_start,
+        )
+        self.planner: Planner
         if kind == "offset-free-mpc":
             self.planner = OffsetFreeMPCPlanner(
-                aug,
-                self.target,
-                layout,
-                bounds,
-                _weight("ru", settings.ru, model.m),
-                _weight("qy", settings.qy, model.p),
-                settings.n_max,
-                settings.backend,
-                settings.warm_start,
-                settings.rebuild_qp,
+                setup, _weight("ru", settings.ru, model.m), _weight("qy", settings.qy, model.p)
             )
         else:
-            self.planner = EnergyOptimalPlanner(
-                aug,
-                self.target,
-                layout,
-                bounds,
-                _weight("r", settings.r, model.m),
-                settings.n_min,
-                settings.n_max,
-                settings.backend,
-                settings.warm_start,
-                settings.rebuild_qp,
-            )
-        na, m, p = layout.na, model.m, model.p
-        self._M_est = np.zeros((na, layout.nv))
-        self._M_est[:, layout.sl_x] = est.Mx
-        self._M_est[:, layout.sl_u] = est.Mu
-        self._M_est[:, layout.sl_y] = est.L
-        self._U_ref = self.target.Tu_d @ layout.dsel + self.target.Tu_y @ layout.rsel
-        self._v = np.zeros(layout.nv)
-        self._na, self._n, self._m, self._p = na, model.n, m, p
-        self._sl_u, self._sl_y, self._sl_r = layout.sl_u, layout.sl_y, layout.sl_r
-        self._nU = settings.n_max * m
-        self._n_plan = self._nU + (settings.n_max + 1) * p
-        self.reset(np.zeros(p))
+            self.planner = EnergyOptimalPlanner(setup, _weight("r", settings.r, model.m), settings.n_min)
+        # the estimator of Eq. (3)-(4) as one map on the sample vector: x~_k|k = estimate @ v
+        self._estimate = np.zeros((layout.na, layout.nv))
+        self._estimate[:, layout.sl_x] = est.Mx
+        self._estimate[:, layout.sl_u] = est.Mu
+        self._estimate[:, layout.sl_y] = est.L
+        self._input_target = self.target.Tu_d @ layout.dsel + self.target.Tu_y @ layout.rsel  # u_ref on v
+        self._sample = np.zeros(layout.nv)
+        self._n_inputs = settings.n_max * model.m
+        self._plan_size = setup.plan_size
+        self.reset(np.zeros(model.p))
 
-    def reset(self, y0) -> None:
+    def reset(self, y0: ArrayLike) -> None:
         """Estimate at rest at output ``y0``: x^ = x_ref(y0) of Eq. (5) with d^ = 0, previous input
         u_ref(y0) (zero for the integrating plants of the paper)."""
         y0 = np.atleast_1d(np.array(y0, dtype=float)).ravel()
-        if y0.size != self._p:
-            raise ShapeError(f"y0: expected {self._p} output values but found {y0.size}")
+        if y0.size != self.model.p:
+            raise ShapeError(f"y0: expected {self.model.p} output values but found {y0.size}")
         x_ref, u_ref = self.target.solve(np.zeros(self.aug.nd), y0)
-        v = self._v
-        v[:] = 0.0
-        v[: self._n] = x_ref
-        v[self._sl_u] = u_ref
-        v[self._sl_r] = y0
+        sample, layout = self._sample, self.layout
+        sample[:] = 0.0
+        sample[: self.model.n] = x_ref
+        sample[layout.sl_u] = u_ref
+        sample[layout.sl_r] = y0
         self.planner.reset()
 
-    def step(self, y, reference: Reference) -> ControlStep:
+    def step(self, y: ArrayLike, reference: Reference) -> ControlStep:
         """One sample: measurement ``y`` (p,) and ``reference`` in, the input and diagnostics out."""
         t0 = time.perf_counter()
-        v = self._v
-        v[self._sl_y] = y
-        v[self._sl_r] = reference.y_ref
-        xa = self._M_est @ v
-        v[: self._na] = xa
-        c, N, status, qps, iters = self.planner.plan(v, reference.k_star)
-        m = self._m
-        u = c[:m]
-        v[self._sl_u] = u
-        u_ref = self._U_ref @ v
-        nU = self._nU
+        sample, layout = self._sample, self.layout
+        sample[layout.sl_y] = y
+        sample[layout.sl_r] = reference.y_ref
+        x_hat = self._estimate @ sample
+        sample[: layout.na] = x_hat
+        plan = self.planner.plan(sample, reference.k_star)
+        vector = plan.vector
+        u = vector[: self.model.m]
+        sample[layout.sl_u] = u
+        u_ref = self._input_target @ sample
+        n_inputs = self._n_inputs
         elapsed = time.perf_counter() - t0
         return ControlStep(
-            u,
-            N,
-            reference.k_star,
-            status,
-            qps,
-            iters,
-            elapsed,
-            xa[: self._n],
-            xa[self._n :],
-            u_ref,
-            c[:nU].reshape(self.n_max, m),
-            c[nU : self._n_plan].reshape(self.n_max + 1, self._p),
+            u=u,
+            n=plan.horizon,
+            k_star=reference.k_star,
+            status=plan.status,
+            qps=plan.qps,
+            iterations=plan.iterations,
+            solve_time_s=elapsed,
+            x_hat=x_hat[: self.model.n],
+            d_hat=x_hat[self.model.n :],
+            u_ref=u_ref,
+            u_plan=vector[:n_inputs].reshape(self.n_max, self.model.m),
+            y_plan=vector[n_inputs : self._plan_size].reshape(self.n_max + 1, self.model.p),
         )
 
 

@@ -6,16 +6,6 @@ object, the expected and the actual value.
 
 from __future__ import annotations
 
-__all__ = [
-    "ControllerError",
-    "ShapeError",
-    "ModelError",
-    "OffsetFreeError",
-    "TargetError",
-    "EstimatorError",
-    "SettingsError",
-]
-
 
 class ControllerError(ValueError):
     """Base class of every error raised by :mod:`controller`."""

@@ -3,7 +3,7 @@ explicit gain (predictor or filter form) or a steady-state Kalman filter.
 
 The estimator runs in filter form: prediction x_k|k-1 = A~ x_k-1|k-1 + B~ u_k-1, correction
 x_k|k = x_k|k-1 + L (y_k - C~ x_k|k-1), so its error dynamics are (I - L C~) A~ and those are the
-poles reported. A predictor-form gain L_p (poles of A~ - L_p C~, as the paper's L; SPEC section 3)
+poles reported. A predictor-form gain L_p (poles of A~ - L_p C~, as the paper's L; docs/conventions.md §3)
 is converted by L = inv(A~) L_p, which gives the same poles.
 """
 

@@ -1,9 +1,13 @@
 """Condensed prediction maps shared by the planners.
 
-Every planner works on one vector ``v = [x~ (na) | u_prev (m) | y (p) | y_ref (p)]`` that the
-controller fills each sample (the estimator reads the first three blocks, the planners the first
-and the last). A plan is a linear function of ``v`` and of the free inputs ``U = [u_0; ...;
+Every planner works on one sample vector ``v = [x~ (na) | u_prev (m) | y (p) | y_ref (p)]`` that
+the controller fills each sample (the estimator reads the first three blocks, the planners the
+first and the last). A plan is a linear function of ``v`` and of the free inputs ``U = [u_0; ...;
 u_(N-1)]``; this module builds those maps once, so that a sample only multiplies prepared matrices.
+
+Glossary: x~ = [x; d] the augmented state (n + nd = na), m inputs, p outputs, nv the length of v,
+N the horizon (u_k free for k < N, u_k = u_ref after), E and F the selections of the bounds
+(lo_u <= E u_k <= hi_u, lo_y <= F x_k <= hi_y; F = None: the bounds are on y_k), S_q = sum_(i<q) A^i B.
 """
 
 from __future__ import annotations
@@ -11,11 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .model import AugmentedModel
 from .target import TargetCalculator
 
-__all__ = ["Layout", "Bounds", "HorizonMaps", "Predictor", "horizon_maps", "stepwise_maps"]
+__all__ = ["Layout", "Bounds", "HorizonMaps", "Predictor", "horizon_maps"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,43 +34,53 @@ class Layout:
 
     @property
     def na(self) -> int:
+        """Augmented states n + nd."""
         return self.n + self.nd
 
     @property
     def nv(self) -> int:
+        """Length of the sample vector."""
         return self.na + self.m + 2 * self.p
 
     @property
     def sl_x(self) -> slice:
+        """The block x~ of v."""
         return slice(0, self.na)
 
     @property
     def sl_u(self) -> slice:
+        """The block u_prev of v."""
         return slice(self.na, self.na + self.m)
 
     @property
     def sl_y(self) -> slice:
+        """The block y (measurement) of v."""
         return slice(self.na + self.m, self.na + self.m + self.p)
 
     @property
     def sl_r(self) -> slice:
+        """The block y_ref of v."""
         return slice(self.na + self.m + self.p, self.nv)
 
-    def selector(self, start: int, size: int) -> np.ndarray:
+    def selector(self, start: int, size: int) -> NDArray[np.float64]:
+        """The (size, nv) matrix picking entries start..start+size-1 of v."""
         S = np.zeros((size, self.nv))
         S[:, start : start + size] = np.eye(size)
         return S
 
     @property
-    def xsel(self) -> np.ndarray:
+    def xsel(self) -> NDArray[np.float64]:
+        """Picks x (the plant states) from v."""
         return self.selector(0, self.n)
 
     @property
-    def dsel(self) -> np.ndarray:
+    def dsel(self) -> NDArray[np.float64]:
+        """Picks d (the disturbance states) from v."""
         return self.selector(self.n, self.nd)
 
     @property
-    def rsel(self) -> np.ndarray:
+    def rsel(self) -> NDArray[np.float64]:
+        """Picks y_ref from v."""
         return self.selector(self.na + self.m + self.p, self.p)
 
 
@@ -73,21 +88,23 @@ class Layout:
 class Bounds:
     """Bounds resolved against the model: lo_u <= E u_k <= hi_u, lo_y <= F x_k (or y_k) <= hi_y."""
 
-    E: np.ndarray
-    lo_u: np.ndarray
-    hi_u: np.ndarray
-    F: np.ndarray | None
-    lo_y: np.ndarray
-    hi_y: np.ndarray
+    E: NDArray[np.float64]
+    lo_u: NDArray[np.float64]
+    hi_u: NDArray[np.float64]
+    F: NDArray[np.float64] | None
+    lo_y: NDArray[np.float64]
+    hi_y: NDArray[np.float64]
     e_is_identity: bool
 
     @property
     def qu(self) -> int:
-        return self.E.shape[0]
+        """Rows of E (input bounds per sample)."""
+        return int(self.E.shape[0])
 
     @property
     def qy(self) -> int:
-        return self.lo_y.size
+        """Rows of F, or p (output bounds per sample)."""
+        return int(self.lo_y.size)
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,22 +112,22 @@ class HorizonMaps:
     """Maps of one horizon N over xi = [v; U] (nv + N m columns).
 
     ``plan`` rows: u_0..u_(Nmax-1) (Nmax m) then y_0..y_Nmax ((Nmax+1) p), u_k = u_ref for k >= N.
-    ``con`` rows: E u_k for k = 0..Nmax-1, then F x_k (or y_k) for k = 1..Nmax, with bounds lo, hi.
-    ``xN``: the state x_N; ``x_all``: the states x_0..x_Nmax (Nmax + 1, n, columns);
-    ``x_ref``, ``u_ref``: the target (Eq. 5) on v.
+    ``bounded`` rows: E u_k for k = 0..Nmax-1, then F x_k (or y_k) for k = 1..Nmax, within
+    ``lower`` and ``upper``. ``x_N``: the state x_N; ``x_all``: the states x_0..x_Nmax
+    (Nmax + 1, n, columns); ``x_ref``, ``u_ref``: the target (Eq. 5) on v (no U columns).
     """
 
     N: int
-    plan: np.ndarray
-    con: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-    xN: np.ndarray
-    x_all: np.ndarray
-    x_ref: np.ndarray
-    u_ref: np.ndarray
-    #: index of the constraint rows that depend on U (inputs k < N, outputs k = 1..N-1)
-    free_rows: np.ndarray
+    plan: NDArray[np.float64]
+    bounded: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    x_N: NDArray[np.float64]
+    x_all: NDArray[np.float64]
+    x_ref: NDArray[np.float64]
+    u_ref: NDArray[np.float64]
+    free_rows: NDArray[np.intp]
+    """Index of the bounded rows that depend on U (inputs k < N, outputs k = 1..N-1)."""
 
 
 class Predictor:
@@ -148,9 +165,9 @@ class Predictor:
         self._free, self._tail, self._pulse = free, tail, pulse
         self._Cd_d = aug.Cd @ layout.dsel
         self._steps = np.arange(n_max + 1)
-        self._lo = np.concatenate([np.tile(bounds.lo_u, n_max), np.tile(bounds.lo_y, n_max)])
-        self._hi = np.concatenate([np.tile(bounds.hi_u, n_max), np.tile(bounds.hi_y, n_max)])
-        for arr in (self._lo, self._hi):  # shared by the maps of every N
+        self._lower = np.concatenate([np.tile(bounds.lo_u, n_max), np.tile(bounds.lo_y, n_max)])
+        self._upper = np.concatenate([np.tile(bounds.hi_u, n_max), np.tile(bounds.hi_y, n_max)])
+        for arr in (self._lower, self._upper):  # shared by the maps of every N
             arr.setflags(write=False)
 
     def maps(self, N: int, terminal: bool = True) -> HorizonMaps:
@@ -172,9 +189,9 @@ class Predictor:
         for i in range(m):  # u_j = U_j for j < N
             U[free_steps, i, nv + free_steps * m + i] = 1.0
         plan = np.concatenate([U.reshape(n_max * m, ncol), Y.reshape((n_max + 1) * plant.p, ncol)])
-        con_u = bounds.E @ U
-        con_y = Y[1:] if bounds.F is None else bounds.F @ X[1:]
-        con = np.concatenate([con_u.reshape(-1, ncol), con_y.reshape(-1, ncol)])
+        bounded_u = bounds.E @ U
+        bounded_y = Y[1:] if bounds.F is None else bounds.F @ X[1:]
+        bounded = np.concatenate([bounded_u.reshape(-1, ncol), bounded_y.reshape(-1, ncol)])
         qu, qy = bounds.qu, bounds.qy
         last_free_output = min(N - 1, n_max) if terminal else n_max
         # rows of E u_j, j < N, then of the outputs k = 1..last_free_output: two contiguous ranges
@@ -182,10 +199,10 @@ class Predictor:
         return HorizonMaps(
             N=N,
             plan=plan,
-            con=con,
-            lo=self._lo,
-            hi=self._hi,
-            xN=X[min(N, n_max)],
+            bounded=bounded,
+            lower=self._lower,
+            upper=self._upper,
+            x_N=X[min(N, n_max)],
             x_all=X,
             x_ref=self.x_ref,
             u_ref=self.u_ref,
@@ -204,32 +221,3 @@ def horizon_maps(
 ) -> HorizonMaps:
     """:class:`HorizonMaps` for one horizon ``N`` (see :class:`Predictor`, which serves many)."""
     return Predictor(aug, target, layout, bounds, n_max).maps(N, terminal)
-
-
-def stepwise_maps(
-    aug: AugmentedModel, target: TargetCalculator, layout: Layout, bounds: Bounds, N: int, n_max: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Reference for :class:`Predictor` (tests, benchmarks; F = None): (x_all, plan, con) of horizon N
-    by stepping x+ = A x + B u_k + Bd d on linear maps of [v; U], one N at a time."""
-    plant = aug.plant
-    n, m, nv = plant.n, plant.m, layout.nv
-    ncol = nv + N * m
-    xsel = np.hstack([layout.xsel, np.zeros((n, N * m))])
-    dsel = np.hstack([layout.dsel, np.zeros((layout.nd, N * m))])
-    u_ref = target.Tu_d @ layout.dsel + target.Tu_y @ layout.rsel
-    u_maps = []
-    for k in range(n_max):
-        Uk = np.zeros((m, ncol))
-        if k < N:
-            Uk[:, nv + k * m : nv + (k + 1) * m] = np.eye(m)
-        else:
-            Uk[:, :nv] = u_ref
-        u_maps.append(Uk)
-    x, xs = xsel, [xsel]
-    for k in range(n_max):
-        x = plant.A @ x + plant.B @ u_maps[k] + aug.Bd @ dsel
-        xs.append(x)
-    ys = [plant.C @ x + aug.Cd @ dsel for x in xs]
-    plan = np.vstack(u_maps + ys)
-    con = np.vstack([bounds.E @ u for u in u_maps] + ys[1:])
-    return np.stack(xs), plan, con

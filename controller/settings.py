@@ -184,10 +184,6 @@ class ControllerSettings:
     warm_start: bool = True
     """OSQP: start each solve from the previous solution (False = cold start from zero every solve)."""
 
-    rebuild_qp: bool = False
-    """Benchmark baseline only: rebuild and set up the QP from the model every sample instead of
-    updating prepared data (``"daqp"``: dense condensed QP; ``"osqp"``: OSQP on the condensed QP)."""
-
     def __post_init__(self) -> None:
         for name in ("n_max", "n_min"):
             v = getattr(self, name)
@@ -215,6 +211,5 @@ class ControllerSettings:
             raise SettingsError(f"backend: expected one of {BACKENDS} but found {self.backend!r}")
         if not isinstance(self.estimator, EstimatorSettings):
             raise SettingsError(f"estimator: expected an EstimatorSettings but found {type(self.estimator).__name__}")
-        for name in ("warm_start", "rebuild_qp"):
-            if not isinstance(getattr(self, name), bool):
-                raise SettingsError(f"{name}: expected True or False but found {getattr(self, name)!r}")
+        if not isinstance(self.warm_start, bool):
+            raise SettingsError(f"warm_start: expected True or False but found {self.warm_start!r}")

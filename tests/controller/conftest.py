@@ -40,7 +40,7 @@ def paper_settings(kind: str, **overrides) -> ControllerSettings:
     return ControllerSettings(estimator=est, **overrides)
 
 
-COGGING_PHASE = np.arcsin(0.69) - 2.0 * np.pi * 0.2 / 0.03  # d(0.2 m, +) = 0.369 A (SPEC section 4)
+COGGING_PHASE = np.arcsin(0.69) - 2.0 * np.pi * 0.2 / 0.03  # d(0.2 m, +) = 0.369 A (docs/conventions.md §4)
 
 
 def cogging(y: float) -> float:

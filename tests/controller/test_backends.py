@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from benchmarks.controller_baselines import rebuild_every_sample
 from controller import KINDS, Move, reference_at
 
 SCENARIOS = {
@@ -16,11 +17,14 @@ SCENARIOS = {
 _CACHE: dict = {}
 
 
-def run_backend(paper_controller, sim, kind, backend, scenario, **overrides):
-    """The closed loop of one controller on one scenario, computed once per test session."""
-    key = (kind, backend, scenario, tuple(sorted(overrides.items())))
+def run_backend(paper_controller, sim, kind, backend, scenario, rebuild=False, **overrides):
+    """The closed loop of one controller on one scenario, computed once per test session; ``rebuild``:
+    with the benchmark's baseline solvers, set up again at every solve."""
+    key = (kind, backend, scenario, rebuild, tuple(sorted(overrides.items())))
     if key not in _CACHE:
         ctrl = paper_controller(kind, backend=backend, **overrides)
+        if rebuild:
+            rebuild_every_sample(ctrl)
         _CACHE[key] = sim.run(ctrl, disturbance=sim.cogging, noise=0.5e-6, seed=3, **SCENARIOS[scenario])
     return _CACHE[key]
 
@@ -45,7 +49,7 @@ def test_terminal_equalities_hold_to_a_nanometre(paper_controller, sim, backend)
     for scenario in SCENARIOS:
         run = run_backend(paper_controller, sim, "offset-free-eompc", backend, scenario)
         moves = SCENARIOS[scenario]["moves"]
-        for t, step in zip(run.t, run.steps):
+        for t, step in zip(run.t, run.steps, strict=True):
             y_ref = reference_at(moves, t, 0.01, np.zeros(1)).y_ref[0]
             assert step.status in ("optimal", "time-optimal")
             np.testing.assert_allclose(step.y_plan[step.n :, 0], y_ref, rtol=0, atol=1e-9)
@@ -65,6 +69,6 @@ def test_osqp_warm_and_cold_starts_agree(paper_controller, sim, kind):
 def test_rebuilt_baselines_agree_with_the_prepared_solvers(paper_controller, sim):
     ref = run_backend(paper_controller, sim, "offset-free-eompc", "fast", "time-optimal")
     for backend in ("daqp", "osqp"):
-        naive = run_backend(paper_controller, sim, "offset-free-eompc", backend, "time-optimal", rebuild_qp=True)
+        naive = run_backend(paper_controller, sim, "offset-free-eompc", backend, "time-optimal", rebuild=True)
         assert [s.n for s in naive.steps] == [s.n for s in ref.steps]
         np.testing.assert_allclose(naive.u, ref.u, rtol=0, atol=1e-6)

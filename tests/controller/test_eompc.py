@@ -13,13 +13,13 @@ def closed_form_min_energy(N: int, y_ref: float) -> np.ndarray:
     """Least-norm inputs from rest at 0 to rest at y_ref in N samples: x_N = x_ref, u = 0 after."""
     A, B, C = PAPER_MODEL.A, PAPER_MODEL.B, PAPER_MODEL.C
     Gamma = np.hstack([np.linalg.matrix_power(A, N - 1 - j) @ B for j in range(N)])
-    x_ref = np.full(2, y_ref / C.sum())  # at rest both states are equal (integrator, SPEC section 2)
+    x_ref = np.full(2, y_ref / C.sum())  # at rest both states are equal (integrator, docs/conventions.md §2)
     return Gamma.T @ np.linalg.solve(Gamma @ Gamma.T, x_ref)
 
 
-def test_closed_form_is_the_spec_figure():
+def test_closed_form_is_the_documented_figure():
     u = closed_form_min_energy(60, Y_REF)
-    assert np.sum(u**2) == pytest.approx(158.904, rel=1e-5)  # SPEC section 5 (3 decimals)
+    assert np.sum(u**2) == pytest.approx(158.904, rel=1e-5)  # docs/conventions.md §5 (3 decimals)
     assert np.max(np.abs(u)) == pytest.approx(1.80, abs=0.005)
 
 
@@ -44,11 +44,11 @@ def test_nominal_closed_loop_with_n_min_2_reproduces_the_closed_form(paper_contr
     assert np.max(np.abs(run.y[100:] - Y_REF)) < 1e-9
 
 
-def test_nominal_closed_loop_with_n_min_6_is_the_spec_figure(paper_controller, sim):
+def test_nominal_closed_loop_with_n_min_6_is_the_documented_figure(paper_controller, sim):
     run = sim.run(paper_controller("offset-free-eompc", n_min=6), duration=1.5)
-    assert run.energy == pytest.approx(156.54, abs=0.01)  # SPEC section 5
+    assert run.energy == pytest.approx(156.54, abs=0.01)  # docs/conventions.md §5
     assert Y_REF - run.y_at(1.0) == pytest.approx(0.43e-3, abs=0.01e-3)
-    # SPEC: "settles exactly only at about 1.27 s"; measured: the receding N_min plan converges
+    # docs/conventions.md §5: "settles exactly only at about t = 1.27 s"; the receding N_min plan converges
     # geometrically, below 0.1 um from 1.25 s and 1e-10 m by 1.5 s
     assert np.max(np.abs(run.y[125:] - Y_REF)) < 1e-7
     assert abs(run.y_at(1.49) - Y_REF) < 1e-10
@@ -84,15 +84,17 @@ def test_bounds_hold_for_every_applied_input_and_predicted_output(paper_controll
         assert np.all(step.y_plan[1:] <= 0.2005 + 1e-9)
 
 
+def at_rest_at_zero(ctrl, y_ref):
+    """The sample vector at rest at 0 (x^ = 0, d^ = 0, u_prev = 0, y = 0) asked to go to y_ref."""
+    sample = np.zeros(ctrl.layout.nv)
+    sample[ctrl.layout.sl_r] = y_ref
+    return sample
+
+
 def test_feasibility_is_monotone_in_n(paper_controller):
     ctrl = paper_controller("offset-free-eompc", backend="daqp")
-    ctrl.reset([0.0])
     for y_ref in (0.05, 0.2, -0.24):
-        ctrl.reset([0.0])
-        ctrl.step([0.0], Reference(np.array([y_ref]), 0))
-        v = ctrl._v.copy()
-        v[ctrl.layout.sl_r] = y_ref
-        feasible = [ctrl.planner.feasible(v, N) for N in range(6, 81)]
+        feasible = [ctrl.planner.feasible(at_rest_at_zero(ctrl, y_ref), N) for N in range(6, 81)]
         assert any(feasible) and not all(feasible)
         first = feasible.index(True)
         assert all(feasible[first:]), f"not monotone for y_ref = {y_ref}"
@@ -113,16 +115,8 @@ def test_too_short_a_motion_time_gives_the_time_optimal_move(paper_controller, s
     ns = [s.n for s in run.steps[: n_achieved - 1]]
     assert ns == list(range(n_achieved, 1, -1))
     # the reference time-optimal horizon: nothing shorter is feasible
-    assert not ctrl.planner.feasible(_v_at_start(ctrl, 0.2), n_achieved - 1)
-
-
-def _v_at_start(ctrl, y_ref):
-    ctrl.reset([0.0])
-    ctrl.step([0.0], Reference(np.array([y_ref]), 0))
-    ctrl.reset([0.0])
-    v = ctrl._v.copy()
-    v[ctrl.layout.sl_r] = y_ref
-    return v
+    assert ctrl.planner.feasible(at_rest_at_zero(ctrl, 0.2), n_achieved)
+    assert not ctrl.planner.feasible(at_rest_at_zero(ctrl, 0.2), n_achieved - 1)
 
 
 def test_set_point_outside_the_bounds_goes_to_the_bound_and_says_so(paper_controller, sim):

@@ -13,7 +13,7 @@ from controller import (
     bandwidth_poles,
     make_controller,
 )
-from controller.estimator import design_estimator, kalman_gain
+from controller.estimator import design_estimator
 
 DT = 0.01
 
@@ -30,7 +30,7 @@ def test_paper_gain_is_a_predictor_gain_with_poles_at_about_13_5_hz():
     np.testing.assert_allclose(np.sort_complex(est.poles), np.sort_complex(predictor_poles), atol=1e-9)
     assert np.all(np.abs(np.abs(est.poles) - 0.42) < 0.012)  # |z| ~ 0.42 (0.419 and 0.429)
     assert np.all(np.abs(decay_hz(est.poles) - 13.5) < 0.4)  # 13.46, 13.46 and 13.86 Hz
-    # used literally as a filter gain the poles would be elsewhere (SPEC section 3): one near -0.93
+    # used literally as a filter gain the poles would be elsewhere (docs/conventions.md §3): one near -0.93
     literal = np.linalg.eigvals((np.eye(3) - L @ aug.C) @ aug.A)
     assert np.min(literal.real) == pytest.approx(-0.9345, abs=1e-3)
 
@@ -50,20 +50,31 @@ def test_pole_placement_for_13_hz_gives_the_requested_poles(form):
     np.testing.assert_allclose(np.sort_complex(explicit.poles), np.sort_complex(requested), atol=1e-9)
 
 
-def test_kalman_filter_gain_is_the_riccati_fixed_point():
+def steady_state_kalman_gain(A, C, Q, R, steps=20000):
+    """The filter-form gain the time-varying Kalman filter converges to, by running its covariance
+    recursion (a-priori P): L_k = P_k C' inv(C P_k C' + R), P_k+1 = A (I - L_k C) P_k A' + Q."""
+    P = Q.copy()
+    for _ in range(steps):
+        L = P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+        P_next = A @ (P - L @ C @ P) @ A.T + Q
+        P_next = 0.5 * (P_next + P_next.T)
+        if np.max(np.abs(P_next - P)) <= 1e-15 * np.max(np.abs(P)):
+            break
+        P = P_next
+    return P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+
+
+def test_kalman_filter_gain_is_the_limit_of_the_kalman_recursion():
     aug = augment(PAPER_MODEL)
     Q, R = np.diag([1e-6, 1e-6, 1e-4]), np.array([[(0.5e-6) ** 2]])
     est = design_estimator(aug, EstimatorSettings(kalman_q=np.diag(Q), kalman_r=R), allow_bandwidth_fallback=False)
     assert est.source == "kalman"
     assert np.all(np.abs(est.poles) < 1.0)
-    L = kalman_gain(aug.A, aug.C, Q, R)
-    np.testing.assert_allclose(est.L, L, rtol=1e-12)
-    # P = A (P - P C' inv(C P C' + R) C P) A' + Q  with L = P C' inv(C P C' + R)
-    import scipy.linalg
-
-    P = scipy.linalg.solve_discrete_are(aug.A.T, aug.C.T, Q, R)
-    residual = aug.A @ (P - L @ aug.C @ P) @ aug.A.T + Q - P
-    assert np.max(np.abs(residual)) < 1e-9 * np.max(np.abs(P))
+    np.testing.assert_allclose(est.L, steady_state_kalman_gain(aug.A, aug.C, Q, R), rtol=1e-6)
+    # and the poles reported are those of the filter's error dynamics (I - L C) A
+    np.testing.assert_allclose(
+        np.sort_complex(est.poles), np.sort_complex(np.linalg.eigvals((np.eye(3) - est.L @ aug.C) @ aug.A)), atol=1e-12
+    )
 
 
 def test_only_one_gain_source_may_be_given():

@@ -21,14 +21,14 @@ def test_sizes_and_default_D():
 
 
 def test_zero_order_hold_of_a_mass_damper_is_exact():
-    a, kf, dt = 18.50, 4.187, 0.01  # b/m (1/s) and Kf/m (m/s^2/A), SPEC section 2
+    a, kf, dt = 18.50, 4.187, 0.01  # b/m (1/s) and Kf/m (m/s^2/A), docs/conventions.md §2
     model = LTIModel.from_continuous(A=[[0, 1], [0, -a]], B=[[0], [kf]], C=[[1, 0]], dt=dt)
     e = np.exp(-a * dt)
     A_exact = np.array([[1, (1 - e) / a], [0, e]])
     B_exact = np.array([[kf / a * (dt - (1 - e) / a)], [kf / a * (1 - e)]])
     np.testing.assert_allclose(model.A, A_exact, rtol=0, atol=1e-12)
     np.testing.assert_allclose(model.B, B_exact, rtol=1e-10, atol=0)
-    # same poles as the identified model (SPEC section 2): 1 and 0.8311
+    # same poles as the identified model (docs/conventions.md §2): 1 and 0.8311
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(model.A)), [0.8311, 1.0], atol=1e-4)
 
 

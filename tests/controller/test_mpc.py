@@ -12,7 +12,7 @@ def test_offset_free_mpc_removes_a_constant_input_disturbance(paper_controller, 
 
 
 def test_paper_comparison_ordering(paper_controller, sim):
-    """SPEC section 5: offset-free MPC saturates at 3 A and spends the most energy; EOMPC keeps an
+    """docs/conventions.md §5: offset-free MPC saturates at 3 A and spends the most energy; EOMPC keeps an
     offset of the order of 1 mm; offset-free EOMPC arrives within 0.5 mm at 1.0 s and then stays at
     the noise level."""
     runs = {
