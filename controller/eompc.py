@@ -262,7 +262,7 @@ def _osqp_problem(h: Horizon, R: NDArray[np.float64], n: int, warm_start: bool) 
     warm-started from its own last solution."""
     rows = h.free_rows
     return OSQPProblem(
-        2.0 * np.kron(np.eye(h.N), R),
+        np.asarray(2.0 * np.kron(np.eye(h.N), R), dtype=np.float64),
         np.vstack([h.terminal_rows, h.bounded_of_inputs[rows]]),
         np.concatenate([np.zeros(n), h.maps.lower[rows]]),
         np.concatenate([np.zeros(n), h.maps.upper[rows]]),

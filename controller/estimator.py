@@ -10,10 +10,12 @@ is converted by L = inv(A~) L_p, which gives the same poles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import EstimatorError
 from .model import AugmentedModel
@@ -39,92 +41,93 @@ ANGLE_STEP = np.pi / 12
 """Angle between neighbouring poles of :func:`bandwidth_poles` (15 degrees)."""
 
 
-def bandwidth_poles(bandwidth_hz: float, n: int, dt: float) -> np.ndarray:
+def bandwidth_poles(bandwidth_hz: float, n: int, dt: float) -> NDArray[np.complex128]:
     """n distinct discrete poles for an estimator bandwidth: all on |z| = exp(-2 pi f dt), at angles
     (k - (n - 1)/2) * 15 degrees, k = 0..n-1 (conjugate pairs, one real pole when n is odd)."""
     radius = np.exp(-2.0 * np.pi * bandwidth_hz * dt)
     angles = ANGLE_STEP * (np.arange(n) - (n - 1) / 2.0)
-    poles = radius * np.exp(1j * angles)
+    poles: NDArray[np.complex128] = radius * np.exp(1j * angles)
     poles[np.abs(angles) < 1e-15] = radius  # exactly real
     return poles
 
 
-def _check_poles(name: str, poles: np.ndarray, n: int) -> np.ndarray:
-    poles = np.asarray(poles, dtype=complex).ravel()
-    if poles.size != n:
-        raise EstimatorError(f"{name}: expected {n} poles (one per estimated state) but found {poles.size}")
-    return poles
+def _check_poles(name: str, poles: ArrayLike, n: int) -> NDArray[np.complex128]:
+    checked = np.asarray(poles, dtype=complex).ravel()
+    if checked.size != n:
+        raise EstimatorError(f"{name}: expected {n} poles (one per estimated state) but found {checked.size}")
+    return checked
 
 
-def place_gain(A: np.ndarray, C: np.ndarray, poles, form: str = "filter") -> np.ndarray:
+def place_gain(
+    A: NDArray[np.float64], C: NDArray[np.float64], poles: ArrayLike, form: str = "filter"
+) -> NDArray[np.float64]:
     """Gain placing the poles of (I - L C) A (``form="filter"``) or of A - L C (``"predictor"``),
     by ``scipy.signal.place_poles`` on the dual system."""
     n = A.shape[0]
-    poles = _check_poles("poles", poles, n)
-    Cout = C @ A if form == "filter" else C
+    wanted = _check_poles("poles", poles, n)
+    C_out = C @ A if form == "filter" else C
     try:
-        res = scipy.signal.place_poles(A.T, Cout.T, poles)
+        res = scipy.signal.place_poles(A.T, C_out.T, wanted)
     except (ValueError, np.linalg.LinAlgError) as exc:
-        raise EstimatorError(f"pole placement for poles {np.round(poles, 6).tolist()} failed: {exc}") from exc
-    return res.gain_matrix.T
+        raise EstimatorError(f"pole placement for poles {np.round(wanted, 6).tolist()} failed: {exc}") from exc
+    gain: NDArray[np.float64] = res.gain_matrix.T
+    return gain
 
 
-def kalman_gain(A: np.ndarray, C: np.ndarray, Q, R) -> np.ndarray:
+def kalman_gain(A: NDArray[np.float64], C: NDArray[np.float64], Q: ArrayLike, R: ArrayLike) -> NDArray[np.float64]:
     """Steady-state Kalman gain in filter form: P from the DARE (a-priori covariance), L = P C' inv(C P C' + R)."""
     n, p = A.shape[0], C.shape[0]
-    Q = np.array(Q, dtype=float)
-    if Q.ndim == 0:
-        Q = Q * np.eye(n)
-    elif Q.ndim == 1:
-        if Q.size != n:
-            raise EstimatorError(f"kalman_q: expected {n} diagonal entries but found {Q.size}")
-        Q = np.diag(Q)
-    if Q.shape != (n, n):
-        raise EstimatorError(f"kalman_q: expected ({n}, {n}) but found {Q.shape}")
-    R = np.array(R, dtype=float)
-    R = R * np.eye(p) if R.ndim == 0 else R
-    if R.shape != (p, p):
-        raise EstimatorError(f"kalman_r: expected ({p}, {p}) but found {R.shape}")
+    Q_arr = np.array(Q, dtype=float)
+    if Q_arr.ndim == 0:
+        Q_arr = Q_arr * np.eye(n)
+    elif Q_arr.ndim == 1:
+        if Q_arr.size != n:
+            raise EstimatorError(f"kalman_q: expected {n} diagonal entries but found {Q_arr.size}")
+        Q_arr = np.diag(Q_arr)
+    if Q_arr.shape != (n, n):
+        raise EstimatorError(f"kalman_q: expected ({n}, {n}) but found {Q_arr.shape}")
+    R_arr = np.array(R, dtype=float)
+    R_arr = R_arr * np.eye(p) if R_arr.ndim == 0 else R_arr
+    if R_arr.shape != (p, p):
+        raise EstimatorError(f"kalman_r: expected ({p}, {p}) but found {R_arr.shape}")
     try:
-        P = scipy.linalg.solve_discrete_are(A.T, C.T, Q, R)
+        P = scipy.linalg.solve_discrete_are(A.T, C.T, Q_arr, R_arr)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise EstimatorError(f"Kalman filter: the Riccati equation has no stabilising solution ({exc})") from exc
-    return P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+    gain: NDArray[np.float64] = P @ C.T @ np.linalg.inv(C @ P @ C.T + R_arr)
+    return gain
 
 
-def predictor_to_filter(A: np.ndarray, L_predictor: np.ndarray) -> np.ndarray:
+def predictor_to_filter(A: NDArray[np.float64], L_predictor: NDArray[np.float64]) -> NDArray[np.float64]:
     """L_filter = inv(A) L_predictor (same estimator poles); needs A nonsingular."""
     if abs(np.linalg.det(A)) < 1e-12:
         raise EstimatorError("gain_form 'predictor': expected a nonsingular A~ to convert the gain but A~ is singular")
-    return np.linalg.solve(A, L_predictor)
+    return np.asarray(np.linalg.solve(A, L_predictor), dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
 class Estimator:
     """The filter-form Luenberger estimator x_k|k = (I - L C) (A x_k-1|k-1 + B u_k-1) + L y_k."""
 
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    L: np.ndarray
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
+    L: NDArray[np.float64]
     """Filter-form gain (na x p)."""
-    poles: np.ndarray
+    poles: NDArray[np.inexact[Any]]
     """Eigenvalues of (I - L C) A, sorted by angle."""
     source: str
     """How the gain was obtained (e.g. ``"gain (predictor form)"``, ``"bandwidth 13.5 Hz"``)."""
 
     @property
-    def Mx(self) -> np.ndarray:
-        return (np.eye(self.A.shape[0]) - self.L @ self.C) @ self.A
+    def Mx(self) -> NDArray[np.float64]:
+        """(I - L C) A: x_k|k = Mx x_k-1|k-1 + Mu u_k-1 + L y_k."""
+        return np.asarray((np.eye(self.A.shape[0]) - self.L @ self.C) @ self.A, dtype=np.float64)
 
     @property
-    def Mu(self) -> np.ndarray:
-        return (np.eye(self.A.shape[0]) - self.L @ self.C) @ self.B
-
-    def update(self, x_prev, u_prev, y) -> np.ndarray:
-        """One prediction and correction step, Eq. (3)-(4) (reference implementation, not the hot path)."""
-        x_pred = self.A @ np.asarray(x_prev, float) + self.B @ np.atleast_1d(np.asarray(u_prev, float))
-        return x_pred + self.L @ (np.atleast_1d(np.asarray(y, float)) - self.C @ x_pred)
+    def Mu(self) -> NDArray[np.float64]:
+        """(I - L C) B."""
+        return np.asarray((np.eye(self.A.shape[0]) - self.L @ self.C) @ self.B, dtype=np.float64)
 
 
 def _size_of(settings: EstimatorSettings, p: int) -> int | None:
@@ -165,7 +168,7 @@ def design_estimator(aug: AugmentedModel, settings: EstimatorSettings, *, allow_
         if settings.gain_form == "predictor":
             L = predictor_to_filter(A, L)
         label = f"gain ({settings.gain_form} form)"
-    elif source == "poles":
+    elif source == "poles" and settings.poles is not None:
         L = place_gain(A, C, settings.poles, form="filter")
         label = "poles"
     elif source == "kalman":
@@ -175,8 +178,8 @@ def design_estimator(aug: AugmentedModel, settings: EstimatorSettings, *, allow_
         L = place_gain(A, C, bandwidth_poles(settings.bandwidth_hz, na, dt), form="filter")
         label = f"bandwidth {settings.bandwidth_hz:g} Hz{note}"
     M = (np.eye(na) - L @ C) @ A
-    poles = np.linalg.eigvals(M)
-    poles = poles[np.lexsort((poles.imag, np.angle(poles)))]
+    eigenvalues = np.linalg.eigvals(M)  # real dtype when every pole is real
+    poles = eigenvalues[np.lexsort((eigenvalues.imag, np.angle(eigenvalues)))]
     if np.any(np.abs(poles) >= 1.0):
         raise EstimatorError(
             f"estimator poles: expected inside the unit circle but found {np.round(poles, 6).tolist()}"

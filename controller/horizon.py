@@ -90,7 +90,7 @@ def prepare_horizon(setup: PlannerSetup, predictor: Predictor, R: NDArray[np.flo
     sense = np.zeros(n_simple + rows.shape[0], dtype=np.int32)
     sense[n_simple : n_simple + n] = EQUALITY
     shift = np.vstack([np.zeros((n_simple, nv)), terminal_rhs, -bounded_of_sample[general]])
-    hessian = 2.0 * np.kron(np.eye(N), R)
+    hessian = np.asarray(2.0 * np.kron(np.eye(N), R), dtype=np.float64)
     exact = CondensedQP(
         hessian=hessian,
         rows=rows,

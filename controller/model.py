@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.signal
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import ModelError, OffsetFreeError, SettingsError, ShapeError
 
@@ -24,22 +25,26 @@ __all__ = [
 ]
 
 
-def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
-    """``value`` as a float 2-D array of ``shape`` (``None`` = any size), or a :class:`ShapeError`.
+def _two_dimensional(arr: NDArray[np.float64], shape: tuple[int | None, int | None]) -> NDArray[np.float64]:
+    """A scalar as 1 x 1; a 1-D value as a row when ``shape`` asks for one row, else as a column when
+    it asks for one (or any number of) columns."""
+    if arr.ndim == 0:
+        return arr.reshape(1, 1)
+    if arr.ndim == 1:
+        as_column = shape[0] != 1 and shape[1] in (1, None)
+        return arr.reshape(-1, 1) if as_column else arr.reshape(1, -1)
+    return arr
+
+
+def as_matrix(name: str, value: ArrayLike, shape: tuple[int | None, int | None]) -> NDArray[np.float64]:
+    """``value`` as a read-only float 2-D array of ``shape`` (``None`` = any size), or a :class:`ShapeError`.
 
     A 1-D value is read as a row when ``shape`` asks for one row, else as a column when it asks for
     one (or any number of) columns, so that ``B = [0.0156, 0]`` works for a single-input model.
     """
-    arr = np.array(value, dtype=float)
-    if arr.ndim == 0:
-        arr = arr.reshape(1, 1)
-    elif arr.ndim == 1:
-        if shape[0] != 1 and shape[1] in (1, None):
-            arr = arr.reshape(-1, 1)
-        else:
-            arr = arr.reshape(1, -1)
+    arr = _two_dimensional(np.array(value, dtype=float), shape)
     expected = tuple(arr.shape[i] if s is None else s for i, s in enumerate(shape))
-    if arr.ndim == 2 and arr.shape != expected and all(s is None or s == d for s, d in zip(shape, arr.T.shape)):
+    if arr.ndim == 2 and arr.shape != expected and all(s in (None, d) for s, d in zip(shape, arr.T.shape, strict=True)):
         expected = arr.T.shape  # most likely transposed: say which shape was meant
     if arr.ndim != 2 or arr.shape != expected:
         raise ShapeError(f"{name}: expected {expected} but found {arr.shape}")
@@ -49,7 +54,7 @@ def as_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndar
     return arr
 
 
-def observability_matrix(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+def observability_matrix(A: NDArray[np.float64], C: NDArray[np.float64]) -> NDArray[np.float64]:
     """[C; C A; ...; C A^(n-1)], shape (n p, n)."""
     n = A.shape[0]
     rows = [C]
@@ -58,41 +63,44 @@ def observability_matrix(A: np.ndarray, C: np.ndarray) -> np.ndarray:
     return np.vstack(rows)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class LTIModel:
     """Discrete LTI model x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k], sample time ``dt`` in s.
 
-    Shapes are checked on construction (n states, m inputs, p outputs, derived from A, B and C);
-    the matrices are stored as read-only float arrays.
+    Shapes are checked on construction (n states, m inputs, p outputs, derived from A, B and C;
+    ``D = None``: zeros); the matrices are stored as read-only float arrays.
     """
 
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray | None = None
-    dt: float = 0.01
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    dt: float
     n: int = field(init=False)
     m: int = field(init=False)
     p: int = field(init=False)
 
-    def __post_init__(self) -> None:
-        A = np.array(self.A, dtype=float)
-        if A.ndim != 2 or A.shape[0] != A.shape[1]:
-            raise ShapeError(f"A: expected a square matrix but found shape {A.shape}")
-        n = A.shape[0]
-        A = as_matrix("A", A, (n, n))
-        B = as_matrix("B", self.B, (n, None))
-        C = as_matrix("C", self.C, (None, n))
-        m, p = B.shape[1], C.shape[0]
-        D = as_matrix("D", np.zeros((p, m)) if self.D is None else self.D, (p, m))
-        dt = float(self.dt)
-        if not np.isfinite(dt) or dt <= 0.0:
-            raise SettingsError(f"dt: expected a positive sample time in s but found {self.dt!r}")
-        for name, value in (("A", A), ("B", B), ("C", C), ("D", D), ("dt", dt), ("n", n), ("m", m), ("p", p)):
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike | None = None, dt: float = 0.01) -> None:
+        A_arr = np.array(A, dtype=float)
+        if A_arr.ndim != 2 or A_arr.shape[0] != A_arr.shape[1]:
+            raise ShapeError(f"A: expected a square matrix but found shape {A_arr.shape}")
+        n = A_arr.shape[0]
+        A_arr = as_matrix("A", A_arr, (n, n))
+        B_arr = as_matrix("B", B, (n, None))
+        C_arr = as_matrix("C", C, (None, n))
+        m, p = B_arr.shape[1], C_arr.shape[0]
+        D_arr = as_matrix("D", np.zeros((p, m)) if D is None else D, (p, m))
+        dt_s = float(dt)
+        if not np.isfinite(dt_s) or dt_s <= 0.0:
+            raise SettingsError(f"dt: expected a positive sample time in s but found {dt!r}")
+        fields = (("A", A_arr), ("B", B_arr), ("C", C_arr), ("D", D_arr), ("dt", dt_s), ("n", n), ("m", m), ("p", p))
+        for name, value in fields:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_continuous(cls, A, B, C, dt: float, D=None) -> LTIModel:
+    def from_continuous(
+        cls, A: ArrayLike, B: ArrayLike, C: ArrayLike, dt: float, D: ArrayLike | None = None
+    ) -> LTIModel:
         """Zero-order-hold discretisation of x' = A x + B u, y = C x + D u (scipy ``cont2discrete``)."""
         cont = LTIModel(A, B, C, D, dt=dt)  # reuse the shape checks
         Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((cont.A, cont.B, cont.C, cont.D), cont.dt, method="zoh")
@@ -111,13 +119,12 @@ PAPER_MODEL = LTIModel(
 """The identified linear-motor model of the paper's Section V (current in A -> position in m, 100 Hz)."""
 
 
-def _is_detectable(A: np.ndarray, C: np.ndarray, tol: float = 1e-9) -> bool:
+def _is_detectable(A: NDArray[np.float64], C: NDArray[np.float64], tol: float = 1e-9) -> bool:
     """PBH test: rank [lambda I - A; C] = n for every eigenvalue with |lambda| >= 1."""
     n = A.shape[0]
     for lam in np.linalg.eigvals(A):
-        if abs(lam) >= 1.0 - tol:
-            if np.linalg.matrix_rank(np.vstack([lam * np.eye(n) - A, C.astype(complex)])) < n:
-                return False
+        if abs(lam) >= 1.0 - tol and np.linalg.matrix_rank(np.vstack([lam * np.eye(n) - A, C.astype(complex)])) < n:
+            return False
     return True
 
 
@@ -129,11 +136,11 @@ class AugmentedModel:
     """
 
     plant: LTIModel
-    Bd: np.ndarray
-    Cd: np.ndarray
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
+    Bd: NDArray[np.float64]
+    Cd: NDArray[np.float64]
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
 
     @property
     def n(self) -> int:
@@ -143,15 +150,17 @@ class AugmentedModel:
     @property
     def nd(self) -> int:
         """Number of disturbance states."""
-        return self.Bd.shape[1]
+        return int(self.Bd.shape[1])
 
     @property
     def na(self) -> int:
         """Number of augmented states n + nd."""
-        return self.plant.n + self.Bd.shape[1]
+        return self.plant.n + self.nd
 
 
-def augment(model: LTIModel, bd=None, cd=None, *, disturbance: bool = True) -> AugmentedModel:
+def augment(
+    model: LTIModel, bd: ArrayLike | None = None, cd: ArrayLike | None = None, *, disturbance: bool = True
+) -> AugmentedModel:
     """The augmented model of Eq. (2), with the checks offset-free control needs.
 
     ``bd`` (n x nd) and ``cd`` (p x nd) default to the input disturbance Bd = B, Cd = 0. With

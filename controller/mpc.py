@@ -57,7 +57,7 @@ class OffsetFreeMPCPlanner:
         H = 0.5 * (H + H.T)
         self.hessian = H
         self.linear_cost_map = 2.0 * (Eu_U.T @ Wu @ Eu_v + Ey_U.T @ Wy @ Ey_v)  # f = linear_cost_map @ v
-        self.hessian_inverse = np.linalg.inv(H)
+        self.hessian_inverse = np.asarray(np.linalg.inv(H), dtype=np.float64)
         self.unconstrained_gain = -self.hessian_inverse @ self.linear_cost_map  # the unconstrained optimum U = K v
         plan_unconstrained = plan_of_sample + plan_of_inputs @ self.unconstrained_gain
         bounded_unconstrained = bounded_of_sample + bounded_of_inputs @ self.unconstrained_gain

@@ -116,7 +116,8 @@ def kkt_refine(
     idx_lower = np.flatnonzero(active_lower)
     A_act = np.vstack([A_eq, A_in[idx_upper], A_in[idx_lower]])
     b_act = np.concatenate([b_eq, upper[idx_upper], lower[idx_lower]])
-    U: NDArray[np.float64]
+    U: NDArray[np.floating[Any]]
+    mu: NDArray[np.floating[Any]]
     if A_act.shape[0] == 0:
         U = -H_inv @ f
         mu = np.zeros(0)
@@ -139,7 +140,7 @@ def kkt_refine(
         return None
     if A_eq.shape[0] and np.any(np.abs(A_eq @ U - b_eq) > tol * 1e-3):
         return None
-    return U
+    return np.asarray(U, dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import SettingsError
 
@@ -21,7 +22,7 @@ class Move:
     """A point-to-point move: at ``request_time`` (s) go to ``target`` (output units) in ``motion_time`` (s)."""
 
     request_time: float
-    target: float | np.ndarray
+    target: float | NDArray[np.float64]
     motion_time: float
 
     def __post_init__(self) -> None:
@@ -39,11 +40,11 @@ class Reference:
     """What the controller is asked at one sample: output set point ``y_ref`` (p,) and the remaining
     requested motion time ``k_star`` (K*, samples)."""
 
-    y_ref: np.ndarray
+    y_ref: NDArray[np.float64]
     k_star: int
 
 
-def reference_at(moves: Sequence[Move], t: float, dt: float, y_initial) -> Reference:
+def reference_at(moves: Sequence[Move], t: float, dt: float, y_initial: ArrayLike) -> Reference:
     """The reference at time ``t``: the last move with request_time <= t (+ TIME_TOLERANCE) is active.
 
     K* = max(0, round((request_time + motion_time - t) / dt)), e.g. 60 at t = 0.4 s and 0 at

@@ -7,6 +7,7 @@ so it is inverted once and the target is a linear map of (d, y_ref).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import TargetError
 from .model import AugmentedModel
@@ -44,8 +45,8 @@ class TargetCalculator:
         for arr in (self.Tx_d, self.Tu_d, self.Tx_y, self.Tu_y):
             arr.setflags(write=False)
 
-    def solve(self, d, y_ref) -> tuple[np.ndarray, np.ndarray]:
+    def solve(self, d: ArrayLike, y_ref: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(x_ref, u_ref) for disturbance estimate ``d`` (nd,) and set point ``y_ref`` (p,)."""
-        d = np.asarray(d, dtype=float).reshape(self.nd)
-        y_ref = np.asarray(y_ref, dtype=float).reshape(self.p)
-        return self.Tx_d @ d + self.Tx_y @ y_ref, self.Tu_d @ d + self.Tu_y @ y_ref
+        d_vec = np.asarray(d, dtype=float).reshape(self.nd)
+        y_vec = np.asarray(y_ref, dtype=float).reshape(self.p)
+        return self.Tx_d @ d_vec + self.Tx_y @ y_vec, self.Tu_d @ d_vec + self.Tu_y @ y_vec
