@@ -1,7 +1,9 @@
 """The controller object shared by the three kinds, its per-sample result, and ``make_controller``.
 
 One call per sample: ``step(y, reference)`` runs the estimator (Eq. 3-4), the target (Eq. 5), the
-horizon search and the QP, and returns a :class:`ControlStep`.
+horizon search and the QP, and returns a :class:`ControlStep`. Everything works on one sample vector
+v = [x~ | u_prev | y | y_ref] (:class:`controller.prediction.Layout`) that the controller keeps and
+fills each sample.
 """
 
 from __future__ import annotations
@@ -37,8 +39,8 @@ class ControlStep:
 
     ``status`` is one of: ``"optimal"`` (EOMPC kinds: N = max(K*, N_min) feasible; MPC: QP solved);
     ``"time-optimal"`` (the requested time is too short: the smallest feasible N > max(K*, N_min),
-    achieved motion time n * dt); ``"fallback: ..."`` (nothing feasible; see :mod:`controller.eompc`
-    and :mod:`controller.mpc` for the fallback plans, which the text names).
+    achieved motion time n * dt); ``"fallback: ..."`` (nothing feasible; see :mod:`controller.eompc`,
+    :mod:`controller.fallback` and :mod:`controller.mpc` for the fallback plans, which the text names).
     """
 
     u: NDArray[np.float64]

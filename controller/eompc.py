@@ -133,14 +133,16 @@ class EnergyOptimalPlanner:
     def target_ok(self, sample: NDArray[np.float64]) -> bool:
         """u_ref and y_ref (or F x_ref) inside the bounds: needed for any N to be feasible."""
         maps = self.horizons[self.n_max].maps
-        b, model = self.setup.bounds, self.setup.model
-        u_ref = maps.u_ref @ sample
-        Eu = b.E @ u_ref
-        if np.any(Eu > b.hi_u + FEAS_TOL) or np.any(Eu < b.lo_u - FEAS_TOL):
+        bounds, model = self.setup.bounds, self.setup.model
+        Eu_ref = bounds.E @ (maps.u_ref @ sample)
+        if np.any(Eu_ref > bounds.hi_u + FEAS_TOL) or np.any(Eu_ref < bounds.lo_u - FEAS_TOL):
             return False
         x_ref = maps.x_ref @ sample
-        y = b.F @ x_ref if b.F is not None else model.plant.C @ x_ref + model.Cd @ (self.setup.layout.dsel @ sample)
-        return bool(np.all(y <= b.hi_y + FEAS_TOL) and np.all(y >= b.lo_y - FEAS_TOL))
+        if bounds.F is not None:
+            y_ref = bounds.F @ x_ref
+        else:
+            y_ref = model.plant.C @ x_ref + model.Cd @ (self.setup.layout.dsel @ sample)
+        return bool(np.all(y_ref <= bounds.hi_y + FEAS_TOL) and np.all(y_ref >= bounds.lo_y - FEAS_TOL))
 
     def plan(self, sample: NDArray[np.float64], k_star: int) -> Plan:
         """Problem D for the sample vector: the plan of the smallest feasible N >= max(K*, N_min)."""
@@ -182,15 +184,15 @@ class EnergyOptimalPlanner:
 
     def _clip_set_point(self, sample: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
         """A copy of the sample with y_ref clipped into the output bounds (only when the bounds are on y)."""
-        b, layout, model = self.setup.bounds, self.setup.layout, self.setup.model
-        if b.F is not None:
+        bounds, layout, model = self.setup.bounds, self.setup.layout, self.setup.model
+        if bounds.F is not None:
             return sample, False
         y_ref = sample[layout.sl_r]
         if model.nd:
             shift = model.Cd @ (layout.dsel @ sample)
-            clipped = np.clip(y_ref, b.lo_y - shift, b.hi_y - shift)
+            clipped = np.clip(y_ref, bounds.lo_y - shift, bounds.hi_y - shift)
         else:
-            clipped = np.clip(y_ref, b.lo_y, b.hi_y)
+            clipped = np.clip(y_ref, bounds.lo_y, bounds.hi_y)
         if np.array_equal(clipped, y_ref):
             return sample, False
         moved = sample.copy()
@@ -229,11 +231,11 @@ class EnergyOptimalPlanner:
         qp = self._solvers.osqp[h.N]
         n = self.setup.model.n
         rows = h.free_rows
-        b = h.terminal_rhs @ sample
+        b_N = h.terminal_rhs @ sample
         shift = h.bounded_of_sample[rows] @ sample
         lower, upper = h.maps.lower[rows] - shift, h.maps.upper[rows] - shift
-        qp.lower[:n] = b
-        qp.upper[:n] = b
+        qp.lower[:n] = b_N
+        qp.upper[:n] = b_N
         qp.lower[n:] = lower
         qp.upper[n:] = upper
         solution = qp.solve()
@@ -245,7 +247,7 @@ class EnergyOptimalPlanner:
             h.hessian_inverse,
             h.linear_cost,
             h.terminal_rows,
-            b,
+            b_N,
             h.bounded_of_inputs[rows],
             lower,
             upper,

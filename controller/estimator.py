@@ -5,6 +5,9 @@ The estimator runs in filter form: prediction x_k|k-1 = A~ x_k-1|k-1 + B~ u_k-1,
 x_k|k = x_k|k-1 + L (y_k - C~ x_k|k-1), so its error dynamics are (I - L C~) A~ and those are the
 poles reported. A predictor-form gain L_p (poles of A~ - L_p C~, as the paper's L; docs/conventions.md §3)
 is converted by L = inv(A~) L_p, which gives the same poles.
+
+Glossary: A~, B~, C~ the augmented model of Eq. (2) (``A``, ``B``, ``C`` here), L the filter-form
+gain, Mx = (I - L C~) A~ and Mu = (I - L C~) B~, so that x_k|k = Mx x_k-1|k-1 + Mu u_k-1 + L y_k.
 """
 
 from __future__ import annotations

@@ -74,10 +74,10 @@ def prepare_horizon(setup: PlannerSetup, predictor: Predictor, R: NDArray[np.flo
             f"(A, B): expected a controllable pair (rest at any target in {N} samples) but "
             f"[A^(N-1) B .. B] has rank {np.linalg.matrix_rank(gram)} < {n}"
         )
-    K = W_inv_Gamma_t @ np.linalg.inv(gram)
+    K_N = W_inv_Gamma_t @ np.linalg.inv(gram)
     plan_of_sample, plan_of_inputs = maps.plan[:, :nv], maps.plan[:, nv:]
     bounded_of_sample, bounded_of_inputs = maps.bounded[:, :nv], maps.bounded[:, nv:]
-    K_b = K @ terminal_rhs
+    K_b = K_N @ terminal_rhs
     plan_least_norm = plan_of_sample + plan_of_inputs @ K_b
     bounded_least_norm = bounded_of_sample + bounded_of_inputs @ K_b
     candidate = Candidate(
@@ -106,7 +106,7 @@ def prepare_horizon(setup: PlannerSetup, predictor: Predictor, R: NDArray[np.flo
         maps=maps,
         terminal_rows=Gamma,
         terminal_rhs=terminal_rhs,
-        least_norm_gain=K,
+        least_norm_gain=K_N,
         plan_of_sample=plan_of_sample,
         plan_of_inputs=plan_of_inputs,
         bounded_of_sample=bounded_of_sample,

@@ -2,6 +2,8 @@
 
 [I - A, -B; C, 0] [x_ref; u_ref] = [Bd d; y_ref - Cd d]. The matrix does not depend on d or y_ref,
 so it is inverted once and the target is a linear map of (d, y_ref).
+
+Glossary: Tx_d, Tx_y map d and y_ref to x_ref; Tu_d, Tu_y map them to u_ref.
 """
 
 from __future__ import annotations

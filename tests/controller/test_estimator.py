@@ -8,6 +8,7 @@ from controller import (
     PAPER_MODEL,
     ControllerSettings,
     EstimatorSettings,
+    Reference,
     SettingsError,
     augment,
     bandwidth_poles,
@@ -103,3 +104,19 @@ def test_disturbance_estimate_converges_to_a_constant_input_disturbance(paper_co
     ctrl = paper_controller("offset-free-eompc")
     run = sim.run(ctrl, moves=(), duration=1.0, disturbance=lambda y: 0.369)
     assert run.steps[-1].d_hat[0] == pytest.approx(0.369, abs=1e-9)
+
+
+def test_the_controller_estimate_is_the_prediction_and_correction_of_eq_3_4(paper_controller):
+    """The controller folds Eq. (3)-(4) into one map on its sample vector: check it step by step."""
+    ctrl = paper_controller("offset-free-eompc")
+    est = ctrl.estimator
+    A, B, C = est.A, est.B, est.C
+    ctrl.reset([0.0])
+    x = np.zeros(3)  # x~_0|0 at rest at 0 (d^ = 0)
+    u = np.zeros(1)
+    for k, y in enumerate([0.0, 1e-4, 3e-4, 2e-4, 5e-4]):
+        step = ctrl.step(np.array([y]), Reference(np.array([0.2]), 60 - k))
+        x_pred = A @ x + B @ u  # Eq. (3)
+        x = x_pred + est.L @ (np.array([y]) - C @ x_pred)  # Eq. (4)
+        np.testing.assert_allclose(np.concatenate([step.x_hat, step.d_hat]), x, rtol=1e-12, atol=1e-15)
+        u = step.u
