@@ -114,7 +114,7 @@ class EnergyOptimalPlanner:
             raise SettingsError(
                 f"n_min: expected at least n/m = {n / m:g} samples (to reach rest from any state) but found {n_min}"
             )
-        self.setup, self.R, self.n_min, self.n_max = setup, R, n_min, n_max
+        self.setup, self.n_min, self.n_max = setup, n_min, n_max
         predictor = Predictor(setup.model, setup.target, setup.layout, setup.bounds, n_max)
         self.horizons: dict[int, Horizon] = {
             N: prepare_horizon(setup, predictor, R, N) for N in range(1, n_max + 1) if n_min <= N or n_max == N
@@ -139,10 +139,10 @@ class EnergyOptimalPlanner:
             return False
         x_ref = maps.x_ref @ sample
         if bounds.F is not None:
-            y_ref = bounds.F @ x_ref
+            y_target = bounds.F @ x_ref
         else:
-            y_ref = model.plant.C @ x_ref + model.Cd @ (self.setup.layout.dsel @ sample)
-        return bool(np.all(y_ref <= bounds.hi_y + FEAS_TOL) and np.all(y_ref >= bounds.lo_y - FEAS_TOL))
+            y_target = model.plant.C @ x_ref + model.Cd @ (self.setup.layout.dsel @ sample)
+        return bool(np.all(y_target <= bounds.hi_y + FEAS_TOL) and np.all(y_target >= bounds.lo_y - FEAS_TOL))
 
     def plan(self, sample: NDArray[np.float64], k_star: int) -> Plan:
         """Problem D for the sample vector: the plan of the smallest feasible N >= max(K*, N_min)."""
