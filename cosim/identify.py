@@ -34,8 +34,10 @@ import scipy.optimize
 import scipy.signal
 
 import controller as ctl
+from controller.model import observability_matrix
 from cosim.errors import FailureError, InputError
 from cosim.fmu import Mapping, Plant
+from cosim.tomlio import dumps_key, dumps_value
 
 __all__ = [
     "IdentifySettings",
@@ -43,11 +45,18 @@ __all__ = [
     "IdentifyError",
     "ExperimentError",
     "ModelFileError",
+    "POOR_FIT_PERCENT",
     "identify",
+    "poor_fit_warning",
     "fit",
     "write_model",
     "read_model",
 ]
+
+
+POOR_FIT_PERCENT = 90.0
+"""Below this fit on validation data the model may not serve a controller (the flexible axis with its
+friction on fits to about 60 %; the linear motor with its friction, 93 %): `poor_fit_warning` says so."""
 
 
 class IdentifyError(InputError):
@@ -185,6 +194,17 @@ def identify(
     )
 
 
+def poor_fit_warning(identification: Identification) -> str | None:
+    """What to try when the model fits the validation data below POOR_FIT_PERCENT; None otherwise."""
+    if identification.fit_percent >= POOR_FIT_PERCENT:
+        return None
+    return (
+        f"the model fits the validation data to {identification.fit_percent:.1f} % only: friction or "
+        "another nonlinearity biases a linear fit; switch it off for the experiment if the FMU can "
+        "(--set NAME=VALUE), or try other --amplitude and --clock"
+    )
+
+
 # -- the experiment ---------------------------------------------------------------------------------
 
 
@@ -260,7 +280,8 @@ def fit(u: np.ndarray, y: np.ndarray, *, order: int, dt: float, integrator: bool
     def residuals(theta: np.ndarray) -> np.ndarray:
         num, den = np.concatenate(([0.0], theta[n_den : n_den + n])), np.concatenate(([1.0], theta[:n_den]))
         # lfilter's state is that of the transposed direct form II, an observable canonical form
-        return scipy.signal.lfilter(num, den, u, zi=theta[n_den + n :])[0] - target
+        error: np.ndarray = scipy.signal.lfilter(num, den, u, zi=theta[n_den + n :])[0] - target
+        return error
 
     theta0 = np.concatenate((a0, b0, np.zeros(n)))
     theta = scipy.optimize.least_squares(residuals, theta0, x_scale="jac", method="trf").x
@@ -297,12 +318,22 @@ def _simulate_from_past(model: ctl.LTIModel, u: np.ndarray, y: np.ndarray, start
     k0 = start - w
     system = (A, B, C, D, model.dt)
     forced = scipy.signal.dlsim(system, u[k0:start], x0=np.zeros(model.n))[1][:, 0]
-    obs = np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(w)])
-    x, *_ = scipy.linalg.lstsq(obs, y[k0:start] - forced)
+    x, *_ = scipy.linalg.lstsq(_observability(A, C, w), y[k0:start] - forced)
     for k in range(k0, start):
         x = A @ x + B[:, 0] * u[k]
     _, y_sim, _ = scipy.signal.dlsim(system, u[start:], x0=x)
-    return y_sim[:, 0]
+    simulated: np.ndarray = y_sim[:, 0]
+    return simulated
+
+
+def _observability(A: np.ndarray, C: np.ndarray, rows: int) -> np.ndarray:
+    """[C; C A; ...; C A^(rows-1)] of a SISO model, also for more rows than states: the controller's
+    observability matrix of A padded with states that stay zero (they add exact zeros)."""
+    n = A.shape[0]
+    size = max(rows, n)
+    padded = np.zeros((size, size))
+    padded[:n, :n] = A
+    return observability_matrix(padded, np.hstack((C, np.zeros((C.shape[0], size - n)))))[:rows, :n]
 
 
 def _dc_gain(model: ctl.LTIModel, poles: np.ndarray, n_samples: int) -> tuple[float, str]:
@@ -324,67 +355,38 @@ def _dc_gain(model: ctl.LTIModel, poles: np.ndarray, n_samples: int) -> tuple[fl
 # -- model files ------------------------------------------------------------------------------------
 
 
-def _toml_value(value: Any) -> str:
-    """A TOML value for floats, ints, bools, strings, lists (repr of a float round-trips exactly)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(f"no TOML form for {type(value).__name__}")
-
-
 def write_model(path: Path, identification: Identification) -> Path:
-    """Write the identified model as a TOML model file; returns the path.
-
-    Python's standard library reads TOML but does not write it, and the few value types needed here
-    do not justify a dependency: `_toml_value` writes them.
-    """
+    """Write the identified model as a TOML model file; returns the path."""
     result, model = identification, identification.model
     s = result.settings
     lines = [
         f"# Identified from {Path(result.fmu).name} by cosim identify: x+ = A x + B u, y = C x",
         "[model]",
-        f"dt = {_toml_value(model.dt)}",
-        f"A = {_toml_value(model.A.tolist())}",
-        f"B = {_toml_value(model.B.tolist())}",
-        f"C = {_toml_value(model.C.tolist())}",
+        f"dt = {dumps_value(model.dt)}",
+        f"A = {dumps_value(model.A.tolist())}",
+        f"B = {dumps_value(model.B.tolist())}",
+        f"C = {dumps_value(model.C.tolist())}",
         "",
         "[identification]  # informational: how the model was obtained",
-        f"fmu = {_toml_value(str(result.fmu))}",
-        f"date = {_toml_value(datetime.now(UTC).isoformat(timespec='seconds'))}",
+        f"fmu = {dumps_value(str(result.fmu))}",
+        f"date = {dumps_value(datetime.now(UTC).isoformat(timespec='seconds'))}",
         f"order = {result.order}",
-        f"poles_real = {_toml_value(result.poles.real.tolist())}",
-        f"poles_imag = {_toml_value(result.poles.imag.tolist())}",
-        f"dc_gain = {_toml_value(result.dc_gain)}",
-        f"dc_gain_kind = {_toml_value(result.dc_gain_kind)}  # velocity: m/s per A; static: m per A",
-        f"fit_percent = {_toml_value(result.fit_percent)}  # on the validation segment, simulated",
-        f"nrmse = {_toml_value(result.nrmse)}",
+        f"poles_real = {dumps_value(result.poles.real.tolist())}",
+        f"poles_imag = {dumps_value(result.poles.imag.tolist())}",
+        f"dc_gain = {dumps_value(result.dc_gain)}",
+        f"dc_gain_kind = {dumps_value(result.dc_gain_kind)}  # velocity: m/s per A; static: m per A",
+        f"fit_percent = {dumps_value(result.fit_percent)}  # on the validation segment, simulated",
+        f"nrmse = {dumps_value(result.nrmse)}",
         "",
         "[identification.settings]",
-        *(f"{f.name} = {_toml_value(getattr(s, f.name))}" for f in fields(s)),
+        *(f"{f.name} = {dumps_value(getattr(s, f.name))}" for f in fields(s)),
     ]
     if result.parameters:
         lines += ["", "[identification.parameters]"]
-        lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in result.parameters.items()]
+        lines += [f"{dumps_key(k)} = {dumps_value(v)}" for k, v in result.parameters.items()]
     path = Path(path)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
-
-
-def _toml_key(key: str) -> str:
-    bare = key.replace("_", "").replace("-", "").isalnum() and key.isascii()
-    return key if bare else _toml_value(key)
 
 
 def read_model(path: Path) -> ctl.LTIModel:

@@ -17,7 +17,7 @@ from cosim.fmu import Mapping
 
 MAPPING = Mapping("u", "position", velocity=None, disturbance=None)
 DT = 0.01
-# The mass-damper behind the paper's model (SPEC section 2): m = 5 kg, b = 92.5 N s/m, Kf = 20.93 N/A.
+# The mass-damper behind the paper's model (docs/conventions.md §2): m = 5 kg, b = 92.5 N s/m, Kf = 20.93 N/A.
 MASS, DAMPING, FORCE_CONSTANT = 5.0, 92.5, 20.93
 TRUE_POLES = np.array([1.0, math.exp(-DAMPING / MASS * DT)])  # 1 and 0.8311
 VELOCITY_GAIN = FORCE_CONSTANT / DAMPING  # 0.2263 m/s per A
@@ -54,7 +54,7 @@ def test_frictionless_motor_gives_the_papers_poles_and_velocity_gain(frictionles
     assert np.all(result.poles.imag == 0.0)
     assert result.dc_gain_kind == "velocity"
     assert result.dc_gain == pytest.approx(VELOCITY_GAIN, rel=0.01)
-    assert result.dc_gain == pytest.approx(0.2263, rel=0.01)  # the figure SPEC section 2 quotes
+    assert result.dc_gain == pytest.approx(0.2263, rel=0.01)  # the figure docs/conventions.md §2 quotes
 
 
 def test_frictionless_motor_is_its_exact_zero_order_hold_model(frictionless: idm.Identification) -> None:
@@ -73,9 +73,31 @@ def test_frictionless_fit_on_held_out_data(frictionless: idm.Identification) -> 
     assert k == pytest.approx(0.7 * len(result.t), abs=1)
     assert result.y_simulated.shape == result.y[k:].shape
     assert result.fit_percent > 95.0
-    assert result.nrmse == pytest.approx(1.0 - result.fit_percent / 100.0)
-    direct = np.linalg.norm(result.y[k:] - result.y_simulated) / np.linalg.norm(result.y[k:] - result.y[k:].mean())
-    assert result.nrmse == pytest.approx(direct)
+    # the fit as RMS error over the standard deviation of the held-out output
+    held_out = result.y[k:]
+    rms_error = math.sqrt(np.mean((held_out - result.y_simulated) ** 2))
+    assert result.nrmse == pytest.approx(rms_error / np.std(held_out), rel=1e-9)
+    assert result.fit_percent == pytest.approx(100.0 * (1.0 - rms_error / np.std(held_out)), rel=1e-9)
+
+
+def test_the_validation_output_is_simulated_not_predicted(frictionless: idm.Identification) -> None:
+    """y_simulated is the model's free run over the held-out inputs from one state: take away the
+    response to those inputs from rest and an unforced response C A^j x0 is left, exactly. A one-step
+    predictor, corrected by every measurement, would leave the noise in it instead."""
+    model, k = frictionless.model, frictionless.validation_start
+    u = frictionless.u[k:]
+    _, from_rest, _ = scipy.signal.dlsim((model.A, model.B, model.C, model.D, DT), u, x0=np.zeros(model.n))
+    unforced = frictionless.y_simulated - from_rest[:, 0]
+    # the unforced response C A^j x0, j = 0, 1, ..., by repeated multiplication
+    basis = np.empty((u.size, model.n))
+    row = model.C[0]
+    for j in range(u.size):
+        basis[j] = row
+        row = row @ model.A
+    x0, *_ = np.linalg.lstsq(basis, unforced, rcond=None)
+    assert np.max(np.abs(basis @ x0 - unforced)) < 1e-9 * np.max(np.abs(frictionless.y_simulated))
+    noise = frictionless.settings.noise_std
+    assert np.max(np.abs(frictionless.y[k:] - frictionless.y_simulated)) > 3 * noise  # and it is not the data
 
 
 def test_the_axis_stays_in_its_band_and_the_record_is_complete(
@@ -218,8 +240,6 @@ def test_model_table_has_the_keys_of_a_scenarios_controller_model(tmp_path: Path
     data = tomllib.loads(path.read_text())
     assert set(data["model"]) == {"dt", "A", "B", "C"}
     assert set(data["model"]) <= {f.name for f in fields(scenario.Model)}
-    if not hasattr(scenario, "load_model"):
-        pytest.skip("cosim.scenario has no load_model (model files in scenarios) in this tree")
     model = scenario.load_model(path)  # what `[controller.model] file = ...` reads
     assert np.array_equal(np.array(model.A), physical.model.A)
     assert np.array_equal(np.array(model.B), physical.model.B)
