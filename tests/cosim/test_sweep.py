@@ -1,6 +1,6 @@
 """Sweeps on the real FMU and controllers: the energy-versus-motion-time curve against the closed-form
 minimum-energy move, local processes against a Dask LocalCluster, resume, failing runs, no temporary
-folders left behind (issue 7).
+folders left behind.
 
 The workers get their own TMPDIR (inherited by the spawned processes), so that the check for extracted
 FMUs left behind sees only this test's workers, not other processes using /tmp at the same time.
@@ -19,9 +19,19 @@ from scipy.linalg import expm
 from scipy.optimize import linprog
 
 from cosim.scenario import ScenarioError
-from cosim.sweep import RESULTS, TIMING_COLUMNS, SweepError, figure_columns, parse_vary, sweep, time_optimal_limit
+from cosim.sweep import (
+    RESULTS,
+    TIMING_COLUMNS,
+    SweepError,
+    figure_columns,
+    flatten,
+    grid,
+    parse_vary,
+    sweep,
+    time_optimal_limit,
+)
 
-# The FMU's mass-damper (SPEC section 2): m x'' = Kf u - b x', x = [position, velocity].
+# The FMU's mass-damper (docs/conventions.md §2): m x'' = Kf u - b x', x = [position, velocity].
 MASS, DAMPING, FORCE_CONSTANT, DT = 5.0, 92.5, 20.93, 0.01
 TARGET, U_MAX = 0.2, 3.0
 KINDS = ("eompc", "offset-free-eompc")
@@ -162,6 +172,38 @@ def test_ranges_are_exact_decimals_and_include_the_stop():
     ):
         with pytest.raises(SweepError, match="bad --vary"):
             parse_vary(bad)
+
+
+def test_list_values_keep_the_commas_inside_quotes_and_brackets():
+    assert parse_vary('description="x,y","x,z"').values == ("x,y", "x,z")
+    assert parse_vary('description=plain,"a, b"').values == ("plain", "a, b")
+    assert parse_vary("controller.estimator.poles=[0.4, 0.4, 0.5],[0.3, 0.3, 0.3]").values == (
+        [0.4, 0.4, 0.5],
+        [0.3, 0.3, 0.3],
+    )
+    axes, runs = grid("paper", ['description="x,y","x,z"'])
+    assert [r.scenario.description for r in runs] == ["x,y", "x,z"]
+
+
+def test_a_set_value_is_read_as_the_scenario_reads_it():
+    """The run id hashes the --set values: they must be the values the scenario gets, commas and all."""
+    _, runs = grid("paper", ["noise.seed=1,2"], overrides=["description=a, b"])
+    assert {r.scenario.description for r in runs} == {"a, b"}
+    _, same = grid("paper", ["noise.seed=1,2"], overrides=['description="a, b"'])
+    assert [r.run_id for r in same] == [r.run_id for r in runs]
+
+
+def test_the_columns_are_the_figures_a_real_run_has():
+    """figure_columns (from the summary's fields) names the CSV columns, flatten (from a summary's
+    values) fills them: both in one order, for a real run with two moves."""
+    from cosim import master, scenario
+
+    moves = "[{time = 0.4, target = 0.2, motion_time = 0.6}, {time = 1.5, target = 0.1, motion_time = 0.5}]"
+    s = scenario.load("paper", [f"moves={moves}", "duration=3.0"])
+    summary = master.run(s, logs=[]).summary
+    assert len(summary.moves) == 2
+    assert list(flatten(summary)) == figure_columns(2)
+    assert all(not isinstance(v, (dict, list)) for v in flatten(summary).values())
 
 
 def test_a_bad_grid_point_fails_before_any_run(tmp_path):
