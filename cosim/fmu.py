@@ -8,20 +8,24 @@ buffers: fmpy's `getReal`/`setReal` allocate new ones on every call.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import difflib
 import math
 import shutil
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
 from cosim.errors import FailureError, InputError
+
+if TYPE_CHECKING:
+    from cosim.scenario import Scenario
 
 STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -47,6 +51,25 @@ class Mapping:
     disturbance: str | None = "disturbance"
 
 
+def map_variables(
+    scenario: Scenario,
+    *,
+    input: str | None = None,
+    position: str | None = None,
+    velocity: str | None = None,
+    disturbance: str | None = None,
+) -> Scenario:
+    """`scenario` with its plant's FMU variables named here (None: as the scenario names them). Naming
+    the input or the position maps another FMU, whose optional outputs are then only those named too."""
+    if input is None and position is None and velocity is None and disturbance is None:
+        return scenario
+    names = {"velocity": "", "disturbance": ""} if input is not None or position is not None else {}
+    names |= {role: name for role, name in (("input", input), ("position", position)) if name}
+    names |= {role: name for role, name in (("velocity", velocity), ("disturbance", disturbance)) if name is not None}
+    plant = scenario.plant
+    return replace(scenario, plant=replace(plant, variables=replace(plant.variables, **names)))
+
+
 @dataclass(frozen=True, slots=True)
 class Outputs:
     position: float
@@ -66,6 +89,15 @@ def describe(path: Path) -> Any:
     except Exception as exc:  # fmpy raises plain Exceptions, zipfile and lxml their own
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise FmuFileError(f"{str(path)!r} is not an FMU: {reason}") from None
+
+
+_REAL_TYPES = ("Real", "Float64", "Float32")
+_INTEGER_TYPES = ("Integer", "Int32", "Int64", "UInt32", "Int16", "Int8", "UInt8", "UInt16", "UInt64")
+
+
+def unit_of(var: Any) -> str | None:
+    """The unit of a model variable: its own, else its declared type's (None when neither has one)."""
+    return var.unit or getattr(var.declaredType, "unit", None)
 
 
 def _variables_text(md: Any, causalities: tuple[str, ...]) -> str:
@@ -97,12 +129,8 @@ class Plant:
         self._by_name = {v.name: v for v in md.modelVariables}
         self.mapping = mapping
         self._vr_u = self._resolve(mapping.input, "input", ("input",))
-        outputs = [(mapping.position, "position")]
-        outputs += [
-            (name, role)
-            for name, role in ((mapping.velocity, "velocity"), (mapping.disturbance, "disturbance"))
-            if name
-        ]
+        optional = ((mapping.velocity, "velocity"), (mapping.disturbance, "disturbance"))
+        outputs = [(mapping.position, "position"), *((name, role) for name, role in optional if name)]
         roles = [role for _, role in outputs]
         self._index_velocity = roles.index("velocity") if "velocity" in roles else None
         self._index_disturbance = roles.index("disturbance") if "disturbance" in roles else None
@@ -122,17 +150,16 @@ class Plant:
     # -- set-up, before the loop -------------------------------------------------------------------
 
     def _resolve(self, name: str, role: str, causalities: tuple[str, ...]) -> int:
+        """The value reference of the real variable `name` for `role`; its causality and unit checked."""
         var = self._by_name.get(name)
+        wanted = "inputs" if role == "input" else "outputs"
         if var is None:
-            fitting = [v.name for v in self.md.modelVariables if v.causality in causalities]
-            close = difflib.get_close_matches(name, fitting, n=3)
+            close = difflib.get_close_matches(name, [v.name for v in self._having(causalities)], n=3)
             hint = f"; close names: {', '.join(close)}" if close else ""
-            wanted = "inputs" if role == "input" else "outputs"
             raise FmuFileError(
                 f"{self.path.name} has no variable {name!r} for the {role}{hint} "
                 f"({wanted} it has: {_variables_text(self.md, causalities)})"
             )
-        wanted = "inputs" if role == "input" else "outputs"
         if var.causality not in causalities:
             raise FmuFileError(
                 f"{self.path.name}: variable {name!r} for the {role} has causality {var.causality!r}, "
@@ -140,18 +167,17 @@ class Plant:
             )
         if var.type not in ("Real", "Float64"):
             raise FmuFileError(f"{self.path.name}: variable {name!r} for the {role} is {var.type}, expected a real")
-        unit = var.unit or getattr(var.declaredType, "unit", None)
+        unit = unit_of(var)
         if unit and unit != ROLE_UNITS[role]:
-            fitting = [
-                f"{v.name} [{v.unit or getattr(v.declaredType, 'unit', None) or 'no unit'}]"
-                for v in self.md.modelVariables
-                if v.causality in causalities
-            ]
+            fitting = ", ".join(f"{v.name} [{unit_of(v) or 'no unit'}]" for v in self._having(causalities))
             raise FmuFileError(
                 f"{self.path.name}: variable {name!r} for the {role} has unit {unit!r}, expected {ROLE_UNITS[role]!r} "
-                f"({'inputs' if role == 'input' else 'outputs'} it has: {', '.join(fitting) or 'none'})"
+                f"({wanted} it has: {fitting or 'none'})"
             )
-        return var.valueReference
+        return int(var.valueReference)
+
+    def _having(self, causalities: tuple[str, ...]) -> list[Any]:
+        return [v for v in self.md.modelVariables if v.causality in causalities]
 
     def _resolve_parameters(self, parameters: dict[str, Any]) -> list[tuple[Any, Any]]:
         resolved = []
@@ -166,41 +192,39 @@ class Plant:
                 )
             if var.causality not in ("parameter", "structuralParameter", "input"):
                 raise FmuFileError(
-                    f"{self.path.name}: {name!r} has causality {var.causality!r} and cannot be set, expected a parameter"
+                    f"{self.path.name}: {name!r} has causality {var.causality!r} and cannot be set, "
+                    "expected a parameter"
                 )
             resolved.append((var, self._coerce(var, value)))
         return resolved
 
     def _coerce(self, var: Any, value: Any) -> Any:
+        """`value` as the FMU variable's type wants it, or an FmuFileError saying what was expected."""
         kind = var.type
         if kind == "Enumeration":
-            items = {item.name: int(item.value) for item in var.declaredType.items}
-            if isinstance(value, str):
-                if value not in items:
-                    raise FmuFileError(
-                        f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}"
-                    )
-                return items[value]
-            if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
-                return value
-            raise FmuFileError(
-                f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}"
-            )
-        if kind in ("Real", "Float64", "Float32"):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected a number")
-            return float(value)
-        if kind in ("Integer", "Int32", "Int64", "UInt32", "Int16", "Int8", "UInt8", "UInt16", "UInt64"):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected an integer")
-            return value
-        if kind == "Boolean":
-            if not isinstance(value, bool):
-                raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected true or false")
-            return value
+            return self._enumeration(var, value)
         if kind == "String":
             return str(value)
-        raise FmuFileError(f"{self.path.name}: parameter {var.name!r} has type {kind}, which the master cannot set")
+        if kind in _REAL_TYPES:
+            expected, fits = "a number", isinstance(value, (int, float)) and not isinstance(value, bool)
+        elif kind in _INTEGER_TYPES:
+            expected, fits = "an integer", isinstance(value, int) and not isinstance(value, bool)
+        elif kind == "Boolean":
+            expected, fits = "true or false", isinstance(value, bool)
+        else:
+            raise FmuFileError(f"{self.path.name}: parameter {var.name!r} has type {kind}, which the master cannot set")
+        if not fits:
+            raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected {expected}")
+        return float(value) if kind in _REAL_TYPES else value
+
+    def _enumeration(self, var: Any, value: Any) -> int:
+        """An enumeration item given by its name or its value, as its value."""
+        items = {item.name: int(item.value) for item in var.declaredType.items}
+        if isinstance(value, str) and value in items:
+            return items[value]
+        if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
+            return value
+        raise FmuFileError(f"{self.path.name}: parameter {var.name!r} = {value!r}, expected one of {', '.join(items)}")
 
     def _log(self, status: int, category: bytes | str | None, message: bytes | str | None) -> None:
         def text(b: bytes | str | None) -> str:
@@ -279,28 +303,12 @@ class Plant:
         self._initialise(start_time)
 
     def _set(self, var: Any, value: Any) -> None:
-        fmu, vr, v = self._fmu, [var.valueReference], value
-        if self.fmi_version == 2:
-            setter = {
-                "Real": fmu.setReal,
-                "Integer": fmu.setInteger,
-                "Enumeration": fmu.setInteger,
-                "Boolean": fmu.setBoolean,
-                "String": fmu.setString,
-            }[var.type]
-            self._call(
-                f"fmi2Set{var.type if var.type != 'Enumeration' else 'Integer'}({var.name}={value!r})",
-                lambda: setter(vr, [v]),
-            )
-        else:
-            setter_name = {
-                "Float64": "setFloat64",
-                "Float32": "setFloat32",
-                "Enumeration": "setInt64",
-                "Boolean": "setBoolean",
-                "String": "setString",
-            }.get(var.type, f"set{var.type}")
-            self._call(f"fmi3{setter_name[3:]}({var.name}={value!r})", lambda: getattr(fmu, setter_name)(vr, [v]))
+        # fmpy's setters are named after the FMI types; an enumeration is set as an integer
+        kind = var.type if var.type != "Enumeration" else ("Integer" if self.fmi_version == 2 else "Int64")
+        fmu, vr = self._fmu, [var.valueReference]
+        self._call(
+            f"fmi{self.fmi_version}Set{kind}({var.name}={value!r})", lambda: getattr(fmu, f"set{kind}")(vr, [value])
+        )
 
     def _prepare_hot_path(self) -> None:
         fmu, comp = self._fmu, self._fmu.component
@@ -373,10 +381,9 @@ class Plant:
         try:
             if fmu is not None and getattr(fmu, "component", None):
                 if self._initialised:
-                    try:
+                    # the instance may already be in an error state; freeing is what matters
+                    with contextlib.suppress(Exception):
                         fmu.terminate()
-                    except Exception:
-                        pass  # the instance may already be in an error state; freeing is what matters
                 fmu.freeInstance()  # also unloads the library
             elif fmu is not None:
                 fmu.freeLibrary()  # instantiation failed: no instance, but the library is loaded
