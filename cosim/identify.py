@@ -16,15 +16,14 @@ B = [beta, 0, ...]', y = C x), with beta chosen so that |B| = |C|. The fit is re
 part of the record, which the fit did not see: the model is simulated over it from the state
 reconstructed from the samples just before it (not one-step-ahead prediction).
 
-Model files are TOML: a `[model]` table with the keys of a scenario's `[controller.model]` (dt, A, B,
-C) and an informational `[identification]` table.
+The model files it writes and reads are in `cosim.modelfile` (`write_model`, `read_model`, also
+importable from here).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
-from datetime import UTC, datetime
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +36,7 @@ import controller as ctl
 from controller.model import observability_matrix
 from cosim.errors import FailureError, InputError
 from cosim.fmu import Mapping, Plant
-from cosim.tomlio import dumps_key, dumps_value
+from cosim.modelfile import ModelFileError, read_model, write_model
 
 __all__ = [
     "IdentifySettings",
@@ -55,8 +54,8 @@ __all__ = [
 
 
 POOR_FIT_PERCENT = 90.0
-"""Below this fit on validation data the model may not serve a controller (the flexible axis with its
-friction on fits to about 60 %; the linear motor with its friction, 93 %): `poor_fit_warning` says so."""
+"""Below this fit on validation data the model may not serve a controller: `poor_fit_warning` says so.
+With their friction on, the flexible axis fits far below it, the linear motor above it."""
 
 
 class IdentifyError(InputError):
@@ -65,10 +64,6 @@ class IdentifyError(InputError):
 
 class ExperimentError(FailureError):
     """The identification experiment failed on the FMU, e.g. the axis left its position band."""
-
-
-class ModelFileError(InputError):
-    """A model file that cannot be read or is not a valid model; the message names the key."""
 
 
 @dataclass(frozen=True)
@@ -131,6 +126,16 @@ class Identification:
     order: int  # model order n
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU parameters set for the experiment
     settings: IdentifySettings = field(default_factory=IdentifySettings)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Poles (as [real, imaginary] pairs), DC gain and fit, as JSON-ready data."""
+        return {
+            "poles": [[p.real, p.imag] for p in self.poles],
+            "dc_gain": self.dc_gain,
+            "dc_gain_kind": self.dc_gain_kind,
+            "fit_percent": self.fit_percent,
+            "nrmse": self.nrmse,
+        }
 
 
 def identify(
@@ -350,54 +355,3 @@ def _dc_gain(model: ctl.LTIModel, poles: np.ndarray, n_samples: int) -> tuple[fl
         rest = np.real(np.poly(np.delete(poles, np.argmin(np.abs(poles - 1.0)))))
         return float(np.polyval(num, 1.0) / np.polyval(rest, 1.0) / model.dt), "velocity"
     return float(np.polyval(num, 1.0) / np.polyval(den, 1.0)), "static"
-
-
-# -- model files ------------------------------------------------------------------------------------
-
-
-def write_model(path: Path, identification: Identification) -> Path:
-    """Write the identified model as a TOML model file; returns the path."""
-    result, model = identification, identification.model
-    s = result.settings
-    lines = [
-        f"# Identified from {Path(result.fmu).name} by cosim identify: x+ = A x + B u, y = C x",
-        "[model]",
-        f"dt = {dumps_value(model.dt)}",
-        f"A = {dumps_value(model.A.tolist())}",
-        f"B = {dumps_value(model.B.tolist())}",
-        f"C = {dumps_value(model.C.tolist())}",
-        "",
-        "[identification]  # informational: how the model was obtained",
-        f"fmu = {dumps_value(str(result.fmu))}",
-        f"date = {dumps_value(datetime.now(UTC).isoformat(timespec='seconds'))}",
-        f"order = {result.order}",
-        f"poles_real = {dumps_value(result.poles.real.tolist())}",
-        f"poles_imag = {dumps_value(result.poles.imag.tolist())}",
-        f"dc_gain = {dumps_value(result.dc_gain)}",
-        f"dc_gain_kind = {dumps_value(result.dc_gain_kind)}  # velocity: m/s per A; static: m per A",
-        f"fit_percent = {dumps_value(result.fit_percent)}  # on the validation segment, simulated",
-        f"nrmse = {dumps_value(result.nrmse)}",
-        "",
-        "[identification.settings]",
-        *(f"{f.name} = {dumps_value(getattr(s, f.name))}" for f in fields(s)),
-    ]
-    if result.parameters:
-        lines += ["", "[identification.parameters]"]
-        lines += [f"{dumps_key(k)} = {dumps_value(v)}" for k, v in result.parameters.items()]
-    path = Path(path)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
-def read_model(path: Path) -> ctl.LTIModel:
-    """The `[model]` table of a model file (dt, A, B, C) as an LTIModel: the scenario reader's
-    checks (key and line in every error), then the model's shape checks."""
-    from cosim.scenario import ScenarioError, load_model
-
-    try:
-        m = load_model(Path(path))
-        return ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
-    except ScenarioError as exc:
-        raise ModelFileError(str(exc)) from None
-    except ctl.ControllerError as exc:
-        raise ModelFileError(f"{path}: model.{exc}") from None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rich.console import Console
@@ -12,6 +13,10 @@ from rich.markup import escape
 from rich.table import Table
 
 from cosim.summary import RunSummary
+
+if TYPE_CHECKING:
+    from cosim.compare import Comparison
+    from cosim.identify import Identification
 
 
 def _console() -> Console:
@@ -37,7 +42,7 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
     table = Table(title=f"{s.scenario} / {s.controller}", show_header=False, title_justify="left")
     table.add_column("figure")
     table.add_column("value", justify="right")
-    rows = [
+    rows: list[tuple[str, str]] = [
         ("energy sum u^2", f"{s.energy_A2:.2f} A^2"),
         ("RMS error, last window (measured / true)", f"{_um(s.rms_error_m)} / {_um(s.rms_error_true_m)}"),
         ("max |u|", f"{s.max_abs_current_A:.3f} A"),
@@ -60,17 +65,18 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
     rows.append(("real-time factor", f"{s.real_time_factor:.0f}x"))
     for kind in ("rrd", "mcap", "summary"):
         if s.logs.get(kind):
-            rows.append((f"log ({kind})", s.logs[kind]))
+            rows.append((f"log ({kind})", str(s.logs[kind])))
     for row in rows:
         table.add_row(*row)
     console.print(table)
 
 
-def print_comparison(result, published: dict | None, console: Console | None = None) -> None:
-    """Table I of the runs; with `published`, the paper's figures in brackets next to each."""
+def print_comparison(result: Comparison, console: Console | None = None) -> None:
+    """Table I of the runs; with the published figures (the paper's motor), those in brackets next to each."""
     console = console or _console()
     from rich import box
 
+    published = result.published
     scenario = result.runs[0].summary.scenario
     title = (
         f"Table I on '{scenario}', published figures in [brackets]"
@@ -84,12 +90,6 @@ def print_comparison(result, published: dict | None, console: Console | None = N
         s = r.summary
         p = (published or {}).get(s.controller, {})
         move = s.moves[0] if s.moves else None
-        if s.controller == "offset-free-mpc":
-            motion = "approximate"
-        elif move is None or move.planned_motion_time_s is None:
-            motion = "-"
-        else:
-            motion = "guaranteed" if not move.time_optimal else f"time-opt. {move.planned_motion_time_s:.2f} s"
 
         def cell(value: str, paper: str) -> str:
             return escape(value if published is None else f"{value} [{paper}]")
@@ -99,12 +99,26 @@ def print_comparison(result, published: dict | None, console: Console | None = N
             cell(f"{s.energy_A2:.1f}", p.get("energy_A2", "-")),
             cell(_um(s.rms_error_m), _um(p.get("rms_error_m"))),
             _um(move.error_at_arrival_m if move else None),
-            cell(motion, p.get("motion_time", "-")),
+            cell(_motion(s), p.get("motion_time", "-")),
             f"{s.max_abs_current_A:.2f} A",
         )
     console.print(table)
     if published is None:
         console.print("(no published figures: Table I of the paper is for its linear motor)")
+    _print_files(result, console)
+
+
+def _motion(s: RunSummary) -> str:
+    """The motion time column: guaranteed, or the time achieved when it became time-optimal."""
+    move = s.moves[0] if s.moves else None
+    if s.controller == "offset-free-mpc":
+        return "approximate"
+    if move is None or move.planned_motion_time_s is None:
+        return "-"
+    return "guaranteed" if not move.time_optimal else f"time-opt. {move.planned_motion_time_s:.2f} s"
+
+
+def _print_files(result: Comparison, console: Console) -> None:
     for path in result.figures:
         console.print(f"figure: {path}")
     for r in result.runs:
@@ -127,22 +141,18 @@ def print_fmu(path: Path, console: Console | None = None) -> None:
     for col in ("name", "causality", "variability", "type", "unit", "start", "description"):
         table.add_column(col)
     for v in md.modelVariables:
-        unit = v.unit or (
-            v.declaredType.unit if v.declaredType is not None and hasattr(v.declaredType, "unit") else None
-        )
-        table.add_row(
-            v.name,
-            v.causality or "",
-            v.variability or "",
-            v.type,
-            unit or "",
-            "" if v.start is None else str(v.start),
-            v.description or "",
-        )
+        table.add_row(*_variable_row(v))
     console.print(table)
 
 
-def print_identification(result, path: Path, console: Console | None = None) -> None:
+def _variable_row(v: Any) -> tuple[str, ...]:
+    from cosim.fmu import unit_of
+
+    start = "" if v.start is None else str(v.start)
+    return (v.name, v.causality or "", v.variability or "", v.type, unit_of(v) or "", start, v.description or "")
+
+
+def print_identification(result: Identification, path: Path, console: Console | None = None) -> None:
     console = console or _console()
     table = Table(
         title=f"model of {Path(result.fmu).name}, order {result.order}", show_header=False, title_justify="left"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +121,14 @@ def test_physical_friction_poles_within_a_few_percent(physical: idm.Identificati
     result = physical
     assert result.poles.real == pytest.approx(TRUE_POLES, rel=0.03)
     assert result.fit_percent > 80.0
+
+
+def test_a_poor_fit_says_what_to_try(physical: idm.Identification) -> None:
+    assert physical.fit_percent >= idm.POOR_FIT_PERCENT  # the motor with its friction still fits well
+    assert idm.poor_fit_warning(physical) is None
+    poor = replace(physical, fit_percent=60.04, nrmse=0.3996)
+    warning = idm.poor_fit_warning(poor)
+    assert warning is not None and warning.startswith("the model fits the validation data to 60.0 % only: friction")
 
 
 def test_integrator_setting_puts_a_pole_at_one(fmu: Path) -> None:

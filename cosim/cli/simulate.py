@@ -1,0 +1,186 @@
+"""The co-simulation commands: `cosim run`, `cosim compare`, `cosim sweep`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from cosim.cli.common import load_scenario, progress_bar, progress_enabled
+from cosim.scenario import KINDS
+
+
+@click.command()
+@click.argument("scenario", default="motor", metavar="[SCENARIO]")
+@click.option("--controller", "kind", type=click.Choice(KINDS), help="Controller (default: the scenario's).")
+@click.option("--fmu", type=click.Path(path_type=Path), help="Use this FMU as the plant.")
+@click.option("--input", "input_name", metavar="NAME", help="FMU variable of the motor current [A].")
+@click.option("--output", "output_name", metavar="NAME", help="FMU variable of the measured position [m].")
+@click.option("--velocity", "velocity_name", metavar="NAME", help="FMU velocity output to log [m/s] (optional).")
+@click.option(
+    "--disturbance",
+    "disturbance_name",
+    metavar="NAME",
+    help="FMU output of the acting disturbance to log [A] (optional).",
+)
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(path_type=Path),
+    help="Controller model file ([model] dt, A, B, C), e.g. from `cosim identify`.",
+)
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
+@click.option("--out", type=click.Path(path_type=Path), help="Log file stem or folder (default: logs/).")
+@click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
+@click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
+def run(
+    scenario: str,
+    kind: str | None,
+    fmu: Path | None,
+    input_name: str | None,
+    output_name: str | None,
+    velocity_name: str | None,
+    disturbance_name: str | None,
+    model_file: Path | None,
+    sets: tuple[str, ...],
+    out: Path | None,
+    no_logs: bool,
+    json_out: bool,
+) -> None:
+    """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
+
+    With --fmu the scenario's plant parameters are dropped (they belong to its own plant); set the
+    new FMU's with --set plant.parameters.NAME=VALUE. With --input/--output the FMU's variables are
+    mapped by name: only those two are required; velocity and disturbance are logged when named.
+
+    \b
+    Examples:
+      cosim run
+      cosim run paper --controller eompc
+      cosim run motor --set moves.0.motion_time=0.3 --json
+      cosim run --fmu axis.fmu --input i_q --output x_load --model axis.toml
+      cosim run my.toml --out logs/trial1
+    """
+    from cosim.fmu import map_variables
+    from cosim.master import run as run_scenario
+
+    s = map_variables(
+        load_scenario(scenario, sets, model_file, fmu),
+        input=input_name,
+        position=output_name,
+        velocity=velocity_name,
+        disturbance=disturbance_name,
+    )
+    with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
+        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)
+    if json_out:
+        click.echo(result.summary.to_json(indent=None))
+    else:
+        from cosim.report import print_run
+
+        print_run(result.summary)
+
+
+@click.command()
+@click.argument("scenario", default="paper", metavar="[SCENARIO]")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
+@click.option("--out", type=click.Path(path_type=Path), help="Folder for figures and logs (default: logs/compare-...).")
+@click.option("--no-logs", is_flag=True, help="Write figures only, no .rrd/.mcap logs.")
+@click.option(
+    "--json",
+    "json_out",
+    is_flag=True,
+    help='Print {"runs": [...], "published": {...} or null (not the linear motor)} as JSON.',
+)
+def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: bool, json_out: bool) -> None:
+    """Run the three controllers on SCENARIO (default: paper): Table I and Fig. 4-6.
+
+    The published figures of Table I are shown next to the runs on the paper's linear motor only.
+
+    \b
+    Examples:
+      cosim compare
+      cosim compare motor --out logs/motor-comparison
+      cosim compare --json
+    """
+    from cosim.compare import compare as run_compare
+
+    s = load_scenario(scenario, sets)
+    with progress_bar(f"compare {s.name}", progress_enabled(json_out)) as progress:
+        result = run_compare(s, out=out, logs=not no_logs, progress=progress)
+    if json_out:
+        click.echo(json.dumps(result.to_dict(), allow_nan=False))
+    else:
+        from cosim.report import print_comparison
+
+        print_comparison(result)
+
+
+@click.command()
+@click.argument("scenario", default="paper", metavar="[SCENARIO]")
+@click.option(
+    "--vary",
+    multiple=True,
+    required=True,
+    metavar="KEY=VALUES",
+    help="A grid axis: KEY=start:stop:step or KEY=v1,v2,... (repeatable).",
+)
+@click.option("--seeds", type=click.IntRange(min=1), help="Noise seeds 1..K for every grid point.")
+@click.option(
+    "--controller",
+    "controllers",
+    multiple=True,
+    type=click.Choice(KINDS),
+    help="Controller(s) to run (repeatable; default: the scenario's).",
+)
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key in every run.")
+@click.option("--workers", type=click.IntRange(min=1), help="Local worker processes (default: one per core).")
+@click.option("--scheduler", metavar="ADDRESS", help="Run on a Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
+@click.option("--out", type=click.Path(path_type=Path), help="Output folder (default: logs/sweep-<scenario>).")
+@click.option("--json", "json_out", is_flag=True, help="Print the result as one JSON object.")
+def sweep(
+    scenario: str,
+    vary: tuple[str, ...],
+    seeds: int | None,
+    controllers: tuple[str, ...],
+    sets: tuple[str, ...],
+    workers: int | None,
+    scheduler: str | None,
+    out: Path | None,
+    json_out: bool,
+) -> None:
+    """Run a grid of co-simulations: energy against motion time, robustness studies.
+
+    Results go to OUT/results.csv as they arrive, with plots next to it; started again with the same
+    OUT, the runs already there are skipped. A run that fails is recorded with its error.
+
+    \b
+    Examples:
+      cosim sweep paper --vary moves.0.motion_time=0.15:1.0:0.05 --controller offset-free-eompc --controller eompc
+      cosim sweep motor --vary plant.parameters.mass=4.5,5,5.5 --seeds 10 --workers 2
+      cosim sweep paper --vary noise.std=0.5e-6,2e-6 --scheduler tcp://127.0.0.1:8786
+    """
+    from cosim.sweep import sweep as run_sweep
+
+    with progress_bar("sweep", progress_enabled(json_out), failures=True) as update:
+        result = run_sweep(
+            scenario,
+            list(vary),
+            seeds=seeds,
+            controllers=list(controllers) or None,
+            overrides=list(sets),
+            workers=workers,
+            scheduler=scheduler,
+            out=out or Path("logs") / f"sweep-{Path(scenario).stem}",
+            progress=None if update is None else lambda done, failed, total: update(done, total, failed),
+        )
+    if json_out:
+        click.echo(json.dumps(result.to_dict(), default=str))
+    else:
+        click.echo(
+            f"{len(result.rows)} runs in {result.table}: {result.executed} done now, "
+            f"{result.skipped} already there, {result.failed} failed"
+        )
+        for path in result.figures:
+            click.echo(f"figure: {path}")
