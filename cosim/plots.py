@@ -3,19 +3,26 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no global backend switched, no display needed
 
-STYLE = {  # the paper's line styles
+if TYPE_CHECKING:
+    from cosim.master import RunResult
+    from cosim.scenario import Scenario
+
+STYLE: dict[str, dict[str, Any]] = {  # the paper's line styles
     "offset-free-eompc": dict(color="tab:blue", linestyle="-", label="offset-free EOMPC"),
     "eompc": dict(color="tab:green", linestyle="--", label="EOMPC"),
     "offset-free-mpc": dict(color="tab:red", linestyle="-.", label="offset-free MPC"),
 }
 
 
-def write_figures(runs, scenario, out: Path) -> list[Path]:
+def write_figures(runs: Sequence[RunResult], scenario: Scenario, out: Path) -> list[Path]:
+    """Fig. 4 of the runs, and Fig. 5 and 6 when a run estimated the disturbance; the PNG files in `out`."""
     out.mkdir(parents=True, exist_ok=True)
     bounds = sorted(
         {
@@ -32,7 +39,7 @@ def write_figures(runs, scenario, out: Path) -> list[Path]:
     return paths
 
 
-def _fig4(runs, path: Path, bounds: list[tuple[float, float]]) -> Path:
+def _fig4(runs: Sequence[RunResult], path: Path, bounds: list[tuple[float, float]]) -> Path:
     fig = Figure(figsize=(8, 9.5), constrained_layout=True)
     ax = fig.subplots(4, 1, sharex=True)
     a0 = runs[0].arrays
@@ -63,11 +70,11 @@ def _fig4(runs, path: Path, bounds: list[tuple[float, float]]) -> Path:
     return path
 
 
-def _fig_disturbance(runs, path: Path, t_from: float | None) -> Path:
+def _fig_disturbance(runs: Sequence[RunResult], path: Path, t_from: float | None) -> Path:
     fig = Figure(figsize=(8, 3.8), constrained_layout=True)
     ax = fig.subplots()
 
-    def shown(a):
+    def shown(a: dict[str, np.ndarray]) -> np.ndarray:
         return np.ones_like(a["t"], bool) if t_from is None else a["t"] >= t_from
 
     a0 = runs[0].arrays

@@ -21,6 +21,7 @@ import tempfile
 import time
 import urllib.parse
 import urllib.request
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,7 +74,8 @@ def free_port() -> int:
     """A TCP port free on the loopback interface right now."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((LOOPBACK, 0))
-        return s.getsockname()[1]
+        port: int = s.getsockname()[1]
+        return port
 
 
 def _check_file(path: Path) -> Path:
@@ -87,7 +89,7 @@ def _check_file(path: Path) -> Path:
 class WebViewer:
     """A running web viewer: `url` to open in a browser; `stop()` ends it."""
 
-    process: subprocess.Popen
+    process: subprocess.Popen[bytes]
     url: str
     port: int
     grpc_port: int
@@ -163,7 +165,7 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def open_viewer(path: Path) -> subprocess.Popen:
+def open_viewer(path: Path) -> subprocess.Popen[bytes]:
     """Open `path` in the native Rerun viewer; without a display, say what to run instead."""
     path = _check_file(path)
     if not has_display():
@@ -175,7 +177,9 @@ def open_viewer(path: Path) -> subprocess.Popen:
     return subprocess.Popen([*rerun_command(), str(path)], stdin=subprocess.DEVNULL, env=rerun_env())
 
 
-def serve_forever(path: Path, port: int | None = None, ws_port: int | None = None, echo=print) -> None:
+def serve_forever(
+    path: Path, port: int | None = None, ws_port: int | None = None, echo: Callable[[str], object] = print
+) -> None:
     """Serve `path` on 127.0.0.1 (see `serve_web`), tell the address through `echo`, until Ctrl-C."""
     viewer = serve_web(path, port=port, ws_port=ws_port)
     try:

@@ -21,7 +21,9 @@ def synthetic_info(**changes: object) -> RunInfo:
         dt=DT,
         fmu="linear_motor.fmu",
         n_max=N_MAX,
-        scenario_toml='[plant]\nfmu = "linear_motor.fmu"\n\n[reference]\nmoves = [{ at = 0.4, to = 0.2, motion_time = 0.6 }]\n',
+        scenario_toml=(
+            '[plant]\nfmu = "linear_motor.fmu"\n\n[reference]\nmoves = [{ at = 0.4, to = 0.2, motion_time = 0.6 }]\n'
+        ),
     )
     fields.update(changes)
     return RunInfo(**fields)  # type: ignore[arg-type]

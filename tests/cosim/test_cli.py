@@ -101,7 +101,7 @@ def test_build_and_inspect(runner, tmp_path):
         "flexible_axis.fmu",
         "flexible_axis_fmi3.fmu",
     ]
-    for path, version in zip(paths[:2], ("2.0", "3.0")):
+    for path, version in zip(paths[:2], ("2.0", "3.0"), strict=True):
         shown = invoke(runner, "inspect", path)
         assert shown.exit_code == 0
         assert f"FMI {version}, co-simulation" in shown.stdout
@@ -236,7 +236,8 @@ def test_run_drives_another_plant_without_the_scenarios_plant_parameters(runner,
         ),
         (
             ["--input", "position", "--output", "position"],
-            "linear_motor.fmu: variable 'position' for the input has causality 'output', expected input (inputs it has: u)",
+            "linear_motor.fmu: variable 'position' for the input has causality 'output', expected input "
+            "(inputs it has: u)",
         ),
         (
             ["--input", "current", "--output", "position"],
@@ -244,7 +245,8 @@ def test_run_drives_another_plant_without_the_scenarios_plant_parameters(runner,
         ),
         (
             ["--input", "u", "--output", "position", "--velocity", "speed"],
-            "linear_motor.fmu has no variable 'speed' for the velocity (outputs it has: position, velocity, disturbance, cogging, stuck)",
+            "linear_motor.fmu has no variable 'speed' for the velocity "
+            "(outputs it has: position, velocity, disturbance, cogging, stuck)",
         ),
     ],
 )
@@ -270,32 +272,24 @@ def test_run_with_a_model_file(runner, tmp_path):
     assert result.stderr == f"Error: model file '{tmp_path / 'none.toml'}' does not exist\n"
 
 
-def test_identify_takes_the_experiment_settings_its_errors_name(runner, tmp_path):
+def identify_motor(runner, out, *options):
+    """`cosim identify` on the built-in linear motor, friction off, the model written to `out`."""
     import models
 
     fmu = str(models.ensure_fmu("linear_motor", 2))
-    args = [
-        "identify",
-        fmu,
-        "--input",
-        "u",
-        "--output",
-        "position",
-        "--set",
-        "friction_model=off",
-        "-o",
-        str(tmp_path / "m.toml"),
-        "--duration",
-        "5",
-    ]
-    result = invoke(runner, *args, "--amplitude", "3", "--kp", "0.1")
+    args = ["--input", "u", "--output", "position", "--set", "friction_model=off", "-o", str(out)]
+    return invoke(runner, "identify", fmu, *args, *options)
+
+
+def test_identify_takes_the_experiment_settings_its_errors_name(runner, tmp_path):
+    result = identify_motor(runner, tmp_path / "m.toml", "--duration", "5", "--amplitude", "3", "--kp", "0.1")
     assert result.exit_code == 1
     assert re.fullmatch(
         r"Error: the axis left the position band 0 \+- 0\.1 m at t = \d+\.\d\d s \(position \S+ m\): "
         r"lower the amplitude, or raise kp, the stabilising feedback gain\n",
         result.stderr,
     )
-    result = invoke(runner, *args, "--amplitude", "3", "--kp", "100", "--json")
+    result = identify_motor(runner, tmp_path / "m.toml", "--duration", "5", "--amplitude", "3", "--kp", "100", "--json")
     assert result.exit_code == 0, result.stderr
     assert json.loads(result.stdout)["fit_percent"] > 95
 
@@ -329,46 +323,18 @@ def test_identify_warns_of_a_poor_fit(runner, tmp_path):
 
 
 def test_identify_writes_a_model_the_run_accepts(runner, tmp_path):
-    import models
-
-    fmu = models.ensure_fmu("linear_motor", 2)
     model = tmp_path / "lm.toml"
-    result = invoke(
-        runner,
-        "identify",
-        str(fmu),
-        "--input",
-        "u",
-        "--output",
-        "position",
-        "--set",
-        "friction_model=off",
-        "-o",
-        str(model),
-        "--json",
-    )
+    result = identify_motor(runner, model, "--json")
     assert result.exit_code == 0, result.stderr
     found = json.loads(result.stdout)
     poles = sorted(complex(*p).real for p in found["poles"])
-    assert poles == pytest.approx([0.8311, 1.0], rel=0.01)  # issue 6: the paper's poles to 1 %
+    assert poles == pytest.approx([0.8311, 1.0], rel=0.01)  # the paper's poles to 1 %
     assert found["dc_gain_kind"] == "velocity" and found["dc_gain"] == pytest.approx(0.2263, rel=0.01)
     assert found["fit_percent"] > 95
     run = invoke(runner, "run", "paper", "--model", str(model), "--no-logs", "--json")
     assert run.exit_code == 0, run.stderr
     assert json.loads(run.stdout)["rms_error_m"] <= 1.5e-6
-    shown = invoke(
-        runner,
-        "identify",
-        str(fmu),
-        "--input",
-        "u",
-        "--output",
-        "position",
-        "--set",
-        "friction_model=off",
-        "-o",
-        str(tmp_path / "again.toml"),
-    )
+    shown = identify_motor(runner, tmp_path / "again.toml")
     assert "DC gain (velocity)" in shown.stdout and "fit on validation data" in shown.stdout
 
 

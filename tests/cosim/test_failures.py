@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,7 +33,7 @@ def check_logs_up_to(summary, samples):
     assert stored["summary"]["status"] == "failed"
     assert stored["error"] == summary.error
     assert stored["samples"] == samples
-    on_disk = json.loads(open(summary.logs["summary"]).read())
+    on_disk = json.loads(Path(summary.logs["summary"]).read_text())
     assert on_disk["status"] == "failed" and on_disk["steps"] == samples
 
 
@@ -134,4 +135,4 @@ def test_a_recorder_failing_to_close_costs_the_others_nothing(tmp_path, monkeypa
     assert summary.status == "ok" and summary.steps == 250
     assert read_mcap(summary.logs["mcap"])["t"].size == read_rrd(summary.logs["rrd"])["t"].size == 250
     assert read_mcap_summary(summary.logs["mcap"])["summary"]["energy_A2"] == summary.energy_A2
-    assert json.loads(open(summary.logs["summary"]).read())["energy_A2"] == summary.energy_A2
+    assert json.loads(Path(summary.logs["summary"]).read_text())["energy_A2"] == summary.energy_A2

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import re
 import shutil
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -216,41 +217,40 @@ def test_a_bad_grid_point_fails_before_any_run(tmp_path):
     assert not any(tmp_path.iterdir())  # nothing written, no worker started
 
 
+def category_against_the_closed_form(row: dict, k_min: int) -> str:
+    """Check one run of the motion-time sweep against the minimum-energy move; which case it is."""
+    requested = row["moves.0.motion_time"]
+    k = round(requested / DT)
+    u = least_norm_move(k)
+    closed_form = float(u @ u)
+    if k < k_min:  # too short: the controller moves as fast as it can and arrives later than requested
+        assert row["move0_time_optimal"]
+        assert row["move0_planned_motion_time_s"] == pytest.approx(k_min * DT, abs=1e-12)
+        assert row["move0_planned_motion_time_s"] > requested
+        assert row["move0_settling_time_s"] == pytest.approx(k_min * DT, abs=1e-9)
+        return "time-optimal"
+    assert abs(row["move0_error_at_arrival_m"]) < 1e-9
+    assert not row["move0_time_optimal"]
+    assert row["move0_planned_motion_time_s"] == pytest.approx(requested, abs=1e-12)
+    if np.max(np.abs(u)) <= U_MAX - 1e-6:
+        assert row["energy_A2"] == pytest.approx(closed_form, rel=1e-6), row
+        return "closed form"
+    # feasible, but the least-norm move would exceed 3 A: the bound costs energy
+    assert row["energy_A2"] > closed_form * (1 + 1e-6)
+    assert row["max_abs_current_A"] == pytest.approx(U_MAX, abs=1e-9)
+    return "bound active"
+
+
 def test_energy_against_motion_time_follows_the_minimum_energy_move(nominal, tmp_path, worker_tmp):
     watch = Watch(worker_tmp)
     result = sweep(
         nominal, ["moves.0.motion_time=0.15:0.8:0.05"], controllers=KINDS, workers=2, out=tmp_path, progress=watch
     )
-    assert result.executed == 28 and result.failed == 0
+    assert (result.executed, result.failed) == (28, 0)
     k_min = shortest_feasible()
     assert k_min == 37  # 0.37 s for 0.2 m under |u| <= 3 A
-    categories = {"closed form": 0, "bound active": 0, "time-optimal": 0}
-    deviation = 0.0
-    for row in result.rows:
-        requested = row["moves.0.motion_time"]
-        k = round(requested / DT)
-        u = least_norm_move(k)
-        closed_form = float(u @ u)
-        assert abs(row["move0_error_at_arrival_m"] if k >= k_min else 0.0) < 1e-9
-        if k >= k_min:
-            assert not row["move0_time_optimal"]
-            assert row["move0_planned_motion_time_s"] == pytest.approx(requested, abs=1e-12)
-            if np.max(np.abs(u)) <= U_MAX - 1e-6:
-                categories["closed form"] += 1
-                deviation = max(deviation, abs(row["energy_A2"] / closed_form - 1))
-                assert row["energy_A2"] == pytest.approx(closed_form, rel=1e-6), row
-            else:  # feasible, but the least-norm move would exceed 3 A: the bound costs energy
-                categories["bound active"] += 1
-                assert row["energy_A2"] > closed_form * (1 + 1e-6)
-                assert row["max_abs_current_A"] == pytest.approx(U_MAX, abs=1e-9)
-        else:  # too short: the controller moves as fast as it can and arrives later than requested
-            categories["time-optimal"] += 1
-            assert row["move0_time_optimal"]
-            assert row["move0_planned_motion_time_s"] == pytest.approx(k_min * DT, abs=1e-12)
-            assert row["move0_planned_motion_time_s"] > requested
-            assert row["move0_settling_time_s"] == pytest.approx(k_min * DT, abs=1e-9)
-    assert categories == {"closed form": 16, "bound active": 2, "time-optimal": 10}, categories
-    print(f"max relative deviation from the closed form: {deviation:.2e}")
+    categories = Counter(category_against_the_closed_form(row, k_min) for row in result.rows)
+    assert categories == {"closed form": 16, "bound active": 2, "time-optimal": 10}
     fastest = [r["energy_A2"] for r in result.rows if r["move0_time_optimal"]]
     slower = [r["energy_A2"] for r in result.rows if not r["move0_time_optimal"]]
     assert min(fastest) > max(slower)  # the shortest feasible move costs more than any longer one
@@ -258,7 +258,7 @@ def test_energy_against_motion_time_follows_the_minimum_energy_move(nominal, tmp
     assert time_optimal_limit(result.rows) == pytest.approx({k: k_min * DT for k in KINDS}, abs=1e-12)
     assert [p.name for p in result.figures] == ["energy-vs-motion-time.png"]
     assert result.figures[0].stat().st_size > 10_000
-    assert watch.calls[0] == (0, 0, 28) and watch.calls[-1] == (28, 0, 28)
+    assert (watch.calls[0], watch.calls[-1]) == ((0, 0, 28), (28, 0, 28))
     assert watch.most_fmus >= 1  # the workers extracted their FMU into this TMPDIR ...
     assert fmu_dirs(worker_tmp) == []  # ... and removed it when they stopped
 
