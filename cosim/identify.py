@@ -16,15 +16,14 @@ B = [beta, 0, ...]', y = C x), with beta chosen so that |B| = |C|. The fit is re
 part of the record, which the fit did not see: the model is simulated over it from the state
 reconstructed from the samples just before it (not one-step-ahead prediction).
 
-Model files are TOML: a `[model]` table with the keys of a scenario's `[controller.model]` (dt, A, B,
-C) and an informational `[identification]` table.
+The model files it writes and reads are in `cosim.modelfile` (`write_model`, `read_model`, also
+importable from here).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
-from datetime import UTC, datetime
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +33,10 @@ import scipy.optimize
 import scipy.signal
 
 import controller as ctl
+from controller.model import observability_matrix
 from cosim.errors import FailureError, InputError
 from cosim.fmu import Mapping, Plant
+from cosim.modelfile import ModelFileError, read_model, write_model
 
 __all__ = [
     "IdentifySettings",
@@ -43,11 +44,18 @@ __all__ = [
     "IdentifyError",
     "ExperimentError",
     "ModelFileError",
+    "POOR_FIT_PERCENT",
     "identify",
+    "poor_fit_warning",
     "fit",
     "write_model",
     "read_model",
 ]
+
+
+POOR_FIT_PERCENT = 90.0
+"""Below this fit on validation data the model may not serve a controller: `poor_fit_warning` says so.
+With their friction on, the flexible axis fits far below it, the linear motor above it."""
 
 
 class IdentifyError(InputError):
@@ -56,10 +64,6 @@ class IdentifyError(InputError):
 
 class ExperimentError(FailureError):
     """The identification experiment failed on the FMU, e.g. the axis left its position band."""
-
-
-class ModelFileError(InputError):
-    """A model file that cannot be read or is not a valid model; the message names the key."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +127,16 @@ class Identification:
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU parameters set for the experiment
     settings: IdentifySettings = field(default_factory=IdentifySettings)
 
+    def to_dict(self) -> dict[str, Any]:
+        """Poles (as [real, imaginary] pairs), DC gain and fit, as JSON-ready data."""
+        return {
+            "poles": [[p.real, p.imag] for p in self.poles],
+            "dc_gain": self.dc_gain,
+            "dc_gain_kind": self.dc_gain_kind,
+            "fit_percent": self.fit_percent,
+            "nrmse": self.nrmse,
+        }
+
 
 def identify(
     fmu: Path,
@@ -182,6 +196,17 @@ def identify(
         order=order,
         parameters=parameters,
         settings=settings,
+    )
+
+
+def poor_fit_warning(identification: Identification) -> str | None:
+    """What to try when the model fits the validation data below POOR_FIT_PERCENT; None otherwise."""
+    if identification.fit_percent >= POOR_FIT_PERCENT:
+        return None
+    return (
+        f"the model fits the validation data to {identification.fit_percent:.1f} % only: friction or "
+        "another nonlinearity biases a linear fit; switch it off for the experiment if the FMU can "
+        "(--set NAME=VALUE), or try other --amplitude and --clock"
     )
 
 
@@ -260,7 +285,8 @@ def fit(u: np.ndarray, y: np.ndarray, *, order: int, dt: float, integrator: bool
     def residuals(theta: np.ndarray) -> np.ndarray:
         num, den = np.concatenate(([0.0], theta[n_den : n_den + n])), np.concatenate(([1.0], theta[:n_den]))
         # lfilter's state is that of the transposed direct form II, an observable canonical form
-        return scipy.signal.lfilter(num, den, u, zi=theta[n_den + n :])[0] - target
+        error: np.ndarray = scipy.signal.lfilter(num, den, u, zi=theta[n_den + n :])[0] - target
+        return error
 
     theta0 = np.concatenate((a0, b0, np.zeros(n)))
     theta = scipy.optimize.least_squares(residuals, theta0, x_scale="jac", method="trf").x
@@ -297,12 +323,22 @@ def _simulate_from_past(model: ctl.LTIModel, u: np.ndarray, y: np.ndarray, start
     k0 = start - w
     system = (A, B, C, D, model.dt)
     forced = scipy.signal.dlsim(system, u[k0:start], x0=np.zeros(model.n))[1][:, 0]
-    obs = np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(w)])
-    x, *_ = scipy.linalg.lstsq(obs, y[k0:start] - forced)
+    x, *_ = scipy.linalg.lstsq(_observability(A, C, w), y[k0:start] - forced)
     for k in range(k0, start):
         x = A @ x + B[:, 0] * u[k]
     _, y_sim, _ = scipy.signal.dlsim(system, u[start:], x0=x)
-    return y_sim[:, 0]
+    simulated: np.ndarray = y_sim[:, 0]
+    return simulated
+
+
+def _observability(A: np.ndarray, C: np.ndarray, rows: int) -> np.ndarray:
+    """[C; C A; ...; C A^(rows-1)] of a SISO model, also for more rows than states: the controller's
+    observability matrix of A padded with states that stay zero (they add exact zeros)."""
+    n = A.shape[0]
+    size = max(rows, n)
+    padded = np.zeros((size, size))
+    padded[:n, :n] = A
+    return observability_matrix(padded, np.hstack((C, np.zeros((C.shape[0], size - n)))))[:rows, :n]
 
 
 def _dc_gain(model: ctl.LTIModel, poles: np.ndarray, n_samples: int) -> tuple[float, str]:
@@ -319,83 +355,3 @@ def _dc_gain(model: ctl.LTIModel, poles: np.ndarray, n_samples: int) -> tuple[fl
         rest = np.real(np.poly(np.delete(poles, np.argmin(np.abs(poles - 1.0)))))
         return float(np.polyval(num, 1.0) / np.polyval(rest, 1.0) / model.dt), "velocity"
     return float(np.polyval(num, 1.0) / np.polyval(den, 1.0)), "static"
-
-
-# -- model files ------------------------------------------------------------------------------------
-
-
-def _toml_value(value: Any) -> str:
-    """A TOML value for floats, ints, bools, strings, lists (repr of a float round-trips exactly)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(f"no TOML form for {type(value).__name__}")
-
-
-def write_model(path: Path, identification: Identification) -> Path:
-    """Write the identified model as a TOML model file; returns the path.
-
-    Python's standard library reads TOML but does not write it, and the few value types needed here
-    do not justify a dependency: `_toml_value` writes them.
-    """
-    result, model = identification, identification.model
-    s = result.settings
-    lines = [
-        f"# Identified from {Path(result.fmu).name} by cosim identify: x+ = A x + B u, y = C x",
-        "[model]",
-        f"dt = {_toml_value(model.dt)}",
-        f"A = {_toml_value(model.A.tolist())}",
-        f"B = {_toml_value(model.B.tolist())}",
-        f"C = {_toml_value(model.C.tolist())}",
-        "",
-        "[identification]  # informational: how the model was obtained",
-        f"fmu = {_toml_value(str(result.fmu))}",
-        f"date = {_toml_value(datetime.now(UTC).isoformat(timespec='seconds'))}",
-        f"order = {result.order}",
-        f"poles_real = {_toml_value(result.poles.real.tolist())}",
-        f"poles_imag = {_toml_value(result.poles.imag.tolist())}",
-        f"dc_gain = {_toml_value(result.dc_gain)}",
-        f"dc_gain_kind = {_toml_value(result.dc_gain_kind)}  # velocity: m/s per A; static: m per A",
-        f"fit_percent = {_toml_value(result.fit_percent)}  # on the validation segment, simulated",
-        f"nrmse = {_toml_value(result.nrmse)}",
-        "",
-        "[identification.settings]",
-        *(f"{f.name} = {_toml_value(getattr(s, f.name))}" for f in fields(s)),
-    ]
-    if result.parameters:
-        lines += ["", "[identification.parameters]"]
-        lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in result.parameters.items()]
-    path = Path(path)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
-def _toml_key(key: str) -> str:
-    bare = key.replace("_", "").replace("-", "").isalnum() and key.isascii()
-    return key if bare else _toml_value(key)
-
-
-def read_model(path: Path) -> ctl.LTIModel:
-    """The `[model]` table of a model file (dt, A, B, C) as an LTIModel: the scenario reader's
-    checks (key and line in every error), then the model's shape checks."""
-    from cosim.scenario import ScenarioError, load_model
-
-    try:
-        m = load_model(Path(path))
-        return ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
-    except ScenarioError as exc:
-        raise ModelFileError(str(exc)) from None
-    except ctl.ControllerError as exc:
-        raise ModelFileError(f"{path}: model.{exc}") from None
