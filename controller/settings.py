@@ -6,14 +6,15 @@ controller is built by :func:`controller.make_controller`; everything else is ch
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from .errors import SettingsError
 
-__all__ = ["EstimatorSettings", "ControllerSettings", "BACKENDS", "GAIN_FORMS"]
+__all__ = ["EstimatorSettings", "ControllerSettings", "BACKENDS", "GAIN_FORMS", "ARRAY"]
 
 BACKENDS = ("fast", "daqp", "osqp")
 """QP backends: ``"fast"`` (default) = closed-form least-norm candidate per horizon, checked against
@@ -25,6 +26,9 @@ its feasibility answers verified exactly (see :mod:`controller.qp`)."""
 GAIN_FORMS = ("predictor", "filter")
 """``"predictor"``: poles of A~ - L C~ (the paper's L); ``"filter"``: the gain of the correction step
 Eq. (4), poles of (I - L C~) A~. The two are related by L_filter = inv(A~) L_predictor."""
+
+ARRAY = "array"
+"""In a ``TOML_TYPES`` table: a number, a list of numbers or a list of equal-length rows (a matrix)."""
 
 
 def _finite_array(name: str, value: Any) -> np.ndarray:
@@ -61,6 +65,18 @@ class EstimatorSettings:
     instead; a gain, poles or ``kalman_q`` sized for its n states are used as given. The resulting
     poles are always reported by ``Controller.estimator_poles``.
     """
+
+    TOML_TYPES: ClassVar[Mapping[str, object]] = {
+        "bandwidth_hz": float,
+        "poles": ARRAY,
+        "gain": ARRAY,
+        "gain_form": str,
+        "kalman_q": ARRAY,
+        "kalman_r": ARRAY,
+    }
+    """How a scenario file (TOML) writes each setting: the settings a file can reach, the type its
+    value is read as (:data:`ARRAY`: a number, a list or a matrix, read as floats and tuples). Where
+    the default is None, an empty list ``[]`` stands for None (TOML has no null)."""
 
     bandwidth_hz: float = 13.5
     """Pole placement: every estimator pole on the circle |z| = exp(-2 pi f dt), i.e. every error
@@ -135,6 +151,26 @@ class ControllerSettings:
     ``E`` (inputs) or of ``F`` (outputs / states).
     """
 
+    TOML_TYPES: ClassVar[Mapping[str, object]] = {
+        "n_max": int,
+        "n_min": int,
+        "u_min": ARRAY,
+        "u_max": ARRAY,
+        "y_min": ARRAY,
+        "y_max": ARRAY,
+        "r": ARRAY,
+        "ru": ARRAY,
+        "qy": ARRAY,
+        "backend": str,
+        "estimator": EstimatorSettings,
+        "bd": ARRAY,
+        "cd": ARRAY,
+        "E": ARRAY,
+        "F": ARRAY,
+        "warm_start": bool,
+    }
+    """As :attr:`EstimatorSettings.TOML_TYPES`; ``estimator`` is a sub-table."""
+
     n_max: int = 80
     """Prediction horizon N_max in samples (Eq. 10c); the horizon of the offset-free MPC."""
 
@@ -201,7 +237,7 @@ class ControllerSettings:
             if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
                 raise SettingsError(f"{lo_name}, {hi_name}: expected numbers but found {lo.tolist()}, {hi.tolist()}")
             try:
-                ok = np.all(lo < hi)
+                ok = bool(np.all(lo < hi))
             except ValueError:
                 ok = False
             if not ok:

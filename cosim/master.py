@@ -2,7 +2,8 @@
 
 Everything that can be prepared is prepared before the loop (FMU built and opened, names resolved,
 controller and its QPs set up, noise drawn, arrays allocated); the loop itself reads: measure, control,
-record, step. Recorders are handed in; the master imports no logging library.
+record, step. The master opens the recorders the scenario (or `logs`) asks for through
+`cosim.recorders`; it imports no logging library itself.
 """
 
 from __future__ import annotations
@@ -11,11 +12,12 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
-from contextlib import contextmanager, nullcontext
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +27,7 @@ from cosim.errors import FailureError
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario
 from cosim.signals import RunInfo, Signals
-from cosim.summary import RunSummary, summarize
+from cosim.summary import RunSummary, SummaryInputs, summarize
 
 Progress = Callable[[int, int], None]
 
@@ -72,30 +74,9 @@ def plant_path(scenario: Scenario, fmu: Path | None = None) -> Path:
 
 
 def build_controller(scenario: Scenario, kind: str | None = None) -> ctl.Controller:
-    c = scenario.controller_for(kind)
-    m = c.model
-    model = ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
-    e = c.estimator
-    estimator = ctl.EstimatorSettings(
-        bandwidth_hz=e.bandwidth_hz,
-        poles=np.array(e.poles, float) if e.poles else None,
-        gain=np.array(e.gain, float) if e.gain else None,  # [] in a file: no explicit gain
-        gain_form=e.gain_form,
-    )
-    extra = {} if c.backend is None else {"backend": c.backend}
-    settings = ctl.ControllerSettings(
-        n_max=c.n_max,
-        n_min=c.n_min,
-        u_min=c.u_min,
-        u_max=c.u_max,
-        y_min=c.y_min,
-        y_max=c.y_max,
-        ru=c.ru,
-        qy=c.qy,
-        estimator=estimator,
-        **extra,
-    )
-    return ctl.make_controller(c.kind, model, settings)
+    """The scenario's controller of `kind` (default: the scenario's), its by_kind settings applied."""
+    spec = scenario.controller_for(kind)
+    return ctl.make_controller(spec.kind, spec.model.lti(), spec.settings)
 
 
 def log_stem(scenario: Scenario, kind: str, out: Path | None = None) -> Path:
@@ -127,63 +108,92 @@ def run(
     path = plant_path(scenario, fmu)
     v = scenario.plant.variables
     mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
+    plant_context: AbstractContextManager[fmu_mod.Plant]
     if session is not None:
         plant_context = nullcontext(session.plant(path, mapping, scenario.plant.parameters))
     else:
         plant_context = fmu_mod.Plant(path, mapping, scenario.plant.parameters)
-    kinds = [k for k in ("rrd", "mcap") if getattr(scenario.logs, k)] if logs is None else list(logs)
-
-    dt = controller.dt
-    steps = int(round(scenario.duration / dt))
-    noise = np.random.default_rng(scenario.noise.seed).normal(0.0, scenario.noise.std, steps)
-    arrays = {name: np.full(steps, np.nan) for name in _ARRAYS}
-    moves = [ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves]
-    settings = scenario.controller_for(kind)
-    stem = log_stem(scenario, kind, out) if kinds else None
-    log_paths = {k: log_file(stem, k) if stem is not None and k in kinds else None for k in ("rrd", "mcap")}
-    log_paths["summary"] = log_file(stem, "json") if stem is not None else None
-    info = RunInfo(scenario.name, kind, dt, str(path), controller.n_max, scenario.source)
-
+    prepared = _prepare(scenario, kind, controller, path, logs, out)
     with plant_context as plant:
-        recorders = open_recorders(kinds, stem, info) if stem is not None else []
-        error = None
-        start = time.perf_counter()
-        try:
-            with _StopRequest().installed() as stop:
-                _loop(
-                    plant, controller, moves, noise, arrays, recorders, (settings.u_min, settings.u_max), progress, stop
-                )
-        except KeyboardInterrupt:
-            error = f"interrupted at t = {_samples_done(arrays) * dt:g} s"
-        except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
-            error = f"{exc}"
-        except BaseException as exc:  # a bug: finalise the logs with what happened, then let it surface
-            error = f"{type(exc).__name__}: {exc}"
-            raise
-        finally:
-            wall = time.perf_counter() - start
-            summary = summarize(
-                scenario=scenario.name,
-                controller=kind,
-                fmu=str(path),
-                dt=dt,
-                n_min=settings.n_min,
-                moves=moves,
-                arrays=arrays,
-                steps=steps if error is None else _samples_done(arrays),
-                settle_band=scenario.summary.settle_band,
-                rms_window=scenario.summary.rms_window,
-                wall_time_s=wall,
-                status="ok" if error is None else "failed",
-                error=error,
-                logs=log_paths,
-            )
-            closing_error = _finalise(recorders, summary)
+        summary, closing_error = _execute(prepared, plant, progress)
     if summary.status != "ok":
         raise RunFailed(summary.error or "the run failed", summary)
     if closing_error is not None:
         raise RunFailed(f"the logs could not be finalised: {closing_error}", summary)
-    return RunResult(summary, arrays)
+    return RunResult(summary, prepared.arrays)
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """One run, prepared before its first sample: what the loop, the recorders and the summary need."""
+
+    controller: ctl.Controller
+    moves: tuple[ctl.Move, ...]
+    noise: np.ndarray  # one measurement-noise value per sample; its size is the number of samples
+    arrays: dict[str, np.ndarray]  # _ARRAYS, filled by the loop
+    current_bounds: tuple[Any, Any]  # u_min, u_max, for the recorders
+    log_kinds: list[str]  # which of "rrd", "mcap" to write
+    stem: Path | None  # the log files' stem; None: no logs
+    info: RunInfo
+    summary: SummaryInputs
+
+
+def _prepare(
+    scenario: Scenario, kind: str, controller: ctl.Controller, path: Path, logs: Iterable[str] | None, out: Path | None
+) -> _Prepared:
+    dt = controller.dt
+    steps = int(round(scenario.duration / dt))
+    settings = scenario.controller_for(kind).settings
+    kinds = [k for k in ("rrd", "mcap") if getattr(scenario.logs, k)] if logs is None else list(logs)
+    stem = log_stem(scenario, kind, out) if kinds else None
+    log_paths = {k: log_file(stem, k) if stem is not None and k in kinds else None for k in ("rrd", "mcap")}
+    log_paths["summary"] = log_file(stem, "json") if stem is not None else None
+    moves = tuple(ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves)
+    return _Prepared(
+        controller=controller,
+        moves=moves,
+        noise=np.random.default_rng(scenario.noise.seed).normal(0.0, scenario.noise.std, steps),
+        arrays={name: np.full(steps, np.nan) for name in _ARRAYS},
+        current_bounds=(settings.u_min, settings.u_max),
+        log_kinds=kinds,
+        stem=stem,
+        info=RunInfo(scenario.name, kind, dt, str(path), controller.n_max, scenario.source),
+        summary=SummaryInputs(
+            scenario=scenario.name,
+            controller=kind,
+            fmu=str(path),
+            dt=dt,
+            n_min=settings.n_min,
+            moves=moves,
+            settle_band=scenario.summary.settle_band,
+            rms_window=scenario.summary.rms_window,
+            logs=log_paths,
+        ),
+    )
+
+
+def _execute(run: _Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> tuple[RunSummary, str | None]:
+    """The loop, then the summary and the closed logs, whatever stopped the loop. Returns the summary
+    and the first error in finalising the logs."""
+    recorders = open_recorders(run.log_kinds, run.stem, run.info) if run.stem is not None else []
+    error = None
+    start = time.perf_counter()
+    try:
+        with _StopRequest().installed() as stop:
+            _loop(run, plant, recorders, progress, stop)
+    except KeyboardInterrupt:
+        error = f"interrupted at t = {_samples_done(run.arrays) * run.controller.dt:g} s"
+    except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
+        error = f"{exc}"
+    except BaseException as exc:  # a bug: finalise the logs with what happened, then let it surface
+        error = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        wall = time.perf_counter() - start
+        steps = run.noise.size if error is None else _samples_done(run.arrays)
+        summary = summarize(run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error)
+        closing_error = _finalise(recorders, summary)
+    return summary, closing_error
 
 
 class Session:
@@ -192,10 +202,10 @@ class Session:
     settings and reset by the run. Runs in one session are sequential. Use as a context manager."""
 
     def __init__(self) -> None:
-        self._plants: dict[tuple, fmu_mod.Plant] = {}
+        self._plants: dict[tuple[str, fmu_mod.Mapping], fmu_mod.Plant] = {}
         self._controllers: dict[str, ctl.Controller] = {}
 
-    def plant(self, path: Path, mapping: fmu_mod.Mapping, parameters: dict) -> fmu_mod.Plant:
+    def plant(self, path: Path, mapping: fmu_mod.Mapping, parameters: dict[str, Any]) -> fmu_mod.Plant:
         key = (str(Path(path).resolve()), mapping)
         plant = self._plants.get(key)
         if plant is None:
@@ -211,7 +221,7 @@ class Session:
             controller = self._controllers[key] = build_controller(scenario, kind)
         return controller
 
-    def run(self, scenario: Scenario, **options) -> RunResult:
+    def run(self, scenario: Scenario, **options: Any) -> RunResult:
         return run(scenario, session=self, **options)
 
     def close(self) -> None:
@@ -239,13 +249,13 @@ class _StopRequest:
         self.requested = False
 
     @contextmanager
-    def installed(self):
+    def installed(self) -> Iterator[_StopRequest]:
         if threading.current_thread() is not threading.main_thread():
             yield self  # signals reach the main thread only; nothing to install
             return
         previous = signal.getsignal(signal.SIGINT)
 
-        def handler(signum, frame):
+        def handler(signum: int, frame: object) -> None:
             self.requested = True
             signal.signal(signal.SIGINT, previous)
 
@@ -280,18 +290,11 @@ def _finalise(recorders: Sequence[Recorder], summary: RunSummary) -> str | None:
 
 
 def _loop(
-    plant: fmu_mod.Plant,
-    controller: ctl.Controller,
-    moves: list,
-    noise: np.ndarray,
-    a: dict[str, np.ndarray],
-    recorders: Sequence[Recorder],
-    current_bounds: tuple[float, float],
-    progress: Progress | None,
-    stop: _StopRequest,
+    run: _Prepared, plant: fmu_mod.Plant, recorders: Sequence[Recorder], progress: Progress | None, stop: _StopRequest
 ) -> None:
+    controller, moves, noise, a = run.controller, run.moves, run.noise, run.arrays
     dt, steps = controller.dt, noise.size
-    u_min, u_max = current_bounds
+    u_min, u_max = run.current_bounds
     first = plant.read()
     y0 = first.position + noise[0]
     controller.reset(y0)

@@ -11,19 +11,24 @@ Definitions (also in the README):
   time achieved: the requested one, unless at some sample the horizon had to be longer than
   max(K*, N_min) (the request was too short: the move became time-optimal); then the latest arrival
   t + N dt planned at such a sample. (The last N_min - 1 samples of every move plan past the arrival
-  by construction, SPEC section 5; that is not a longer motion.)
+  by construction, docs/conventions.md §5; that is not a longer motion.)
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cosim.jsonsafe import json_safe
+
+if TYPE_CHECKING:
+    from controller.reference import Move
 
 
 @dataclass(frozen=True)
@@ -75,7 +80,7 @@ class RunSummary:
     error: str | None = None
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         result = json_safe(asdict(self))
         assert isinstance(result, dict)
         return result
@@ -87,75 +92,46 @@ class RunSummary:
         path.write_text(self.to_json() + "\n", encoding="utf-8")
 
 
+@dataclass(frozen=True)
+class SummaryInputs:
+    """What the summary of a run needs besides its arrays, known before the run starts."""
+
+    scenario: str
+    controller: str
+    fmu: str
+    dt: float
+    n_min: int  # the EOMPC controllers' N_min: plans of max(K*, N_min) samples are no longer motion
+    moves: Sequence[Move]  # as the controller got them
+    settle_band: float  # [summary] of the scenario
+    rms_window: float
+    logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
+
+
 def summarize(
-    *,
-    scenario: str,
-    controller: str,
-    fmu: str,
-    dt: float,
-    n_min: int,
-    moves: list,
-    arrays: dict[str, np.ndarray],
-    steps: int,
-    settle_band: float,
-    rms_window: float,
-    wall_time_s: float,
-    status: str = "ok",
-    error: str | None = None,
-    logs: dict[str, str | None] | None = None,
+    inputs: SummaryInputs, arrays: dict[str, np.ndarray], *, steps: int, wall_time_s: float, error: str | None = None
 ) -> RunSummary:
-    """The summary of the first `steps` samples of a run (fewer than planned when it failed)."""
+    """The summary of the first `steps` samples of a run (fewer than planned when it failed, with the
+    `error` that stopped it)."""
     a = {k: v[:steps] for k, v in arrays.items()}
-    t, u = a["t"], a["current"]
+    u = a["current"]
     err_true = a["position_ref"] - a["position_true"]
     err_meas = a["position_ref"] - a["position_measured"]
-    window = t >= (t[-1] - rms_window + dt / 2) if steps else np.zeros(0, bool)
-    eompc = controller != "offset-free-mpc"
-
-    move_summaries = []
-    for i, move in enumerate(moves):
-        end = moves[i + 1].request_time if i + 1 < len(moves) else math.inf
-        inside = (t >= move.request_time - 1e-9) & (t < end - 1e-9)
-        arrival = move.request_time + move.motion_time
-        k_arr = int(round(arrival / dt))
-        at_arrival = float(err_true[k_arr]) if k_arr < steps and arrival < end else None
-        settled = None
-        idx = np.flatnonzero(inside)
-        if idx.size:
-            outside = np.flatnonzero(np.abs(err_true[idx]) > settle_band)
-            if outside.size == 0:
-                settled = 0.0
-            elif outside[-1] + 1 < idx.size:
-                settled = float(t[idx[outside[-1] + 1]] - move.request_time)
-        planned, time_optimal = None, False
-        if eompc and idx.size:
-            n, k_star = a["horizon"][idx], a["k_star"][idx]
-            extended = n > np.maximum(k_star, n_min)  # the requested time could not be met from here
-            time_optimal = bool(extended.any())
-            planned = move.motion_time
-            if time_optimal:
-                planned = max(planned, float(np.max(t[idx][extended] + n[extended] * dt) - move.request_time))
-        move_summaries.append(
-            MoveSummary(
-                move.request_time, move.target, move.motion_time, arrival, at_arrival, settled, planned, time_optimal
-            )
-        )
-
-    d_hat = a["disturbance_estimate"]
-    d_act = a["disturbance_acting"]
-    sim = steps * dt
+    window = a["t"] >= (a["t"][-1] - inputs.rms_window + inputs.dt / 2) if steps else np.zeros(0, bool)
+    moves = [_move_summary(inputs, i, a, err_true) for i in range(len(inputs.moves))]
+    d_hat, d_act = a["disturbance_estimate"], a["disturbance_acting"]
+    sim = steps * inputs.dt
     return RunSummary(
-        scenario=scenario,
-        controller=controller,
-        fmu=fmu,
-        dt=dt,
+        scenario=inputs.scenario,
+        controller=inputs.controller,
+        fmu=inputs.fmu,
+        dt=inputs.dt,
         steps=steps,
         simulated_time_s=sim,
         energy_A2=float(np.sum(u * u)),
         rms_error_m=_rms(err_meas[window]),
         rms_error_true_m=_rms(err_true[window]),
         max_abs_current_A=float(np.max(np.abs(u))) if steps else math.nan,
-        moves=move_summaries,
+        moves=moves,
         final_disturbance_estimate_A=float(d_hat[-1]) if steps else None,
         final_disturbance_acting_A=float(d_act[-1]) if steps else None,
         controller_time_s=Timing.of(a["controller_time_s"]),
@@ -163,9 +139,39 @@ def summarize(
         max_qps_per_step=int(np.max(a["qps"])) if steps else 0,
         real_time_factor=sim / wall_time_s if wall_time_s > 0 else math.inf,
         wall_time_s=wall_time_s,
-        status=status,
+        status="ok" if error is None else "failed",
         error=error,
-        logs=logs or {"rrd": None, "mcap": None, "summary": None},
+        logs=dict(inputs.logs),
+    )
+
+
+def _move_summary(inputs: SummaryInputs, i: int, a: dict[str, np.ndarray], err_true: np.ndarray) -> MoveSummary:
+    """Move `i` of the run, over the samples from its request to the next one's."""
+    moves, dt, t, steps = inputs.moves, inputs.dt, a["t"], err_true.size
+    move = moves[i]
+    end = moves[i + 1].request_time if i + 1 < len(moves) else math.inf
+    inside = (t >= move.request_time - 1e-9) & (t < end - 1e-9)
+    arrival = move.request_time + move.motion_time
+    k_arr = int(round(arrival / dt))
+    at_arrival = float(err_true[k_arr]) if k_arr < steps and arrival < end else None
+    settled = None
+    idx = np.flatnonzero(inside)
+    if idx.size:
+        outside = np.flatnonzero(np.abs(err_true[idx]) > inputs.settle_band)
+        if outside.size == 0:
+            settled = 0.0
+        elif outside[-1] + 1 < idx.size:
+            settled = float(t[idx[outside[-1] + 1]] - move.request_time)
+    planned, time_optimal = None, False
+    if inputs.controller != "offset-free-mpc" and idx.size:  # the EOMPC controllers plan a motion time
+        n, k_star = a["horizon"][idx], a["k_star"][idx]
+        extended = n > np.maximum(k_star, inputs.n_min)  # the requested time could not be met from here
+        time_optimal = bool(extended.any())
+        planned = move.motion_time
+        if time_optimal:
+            planned = max(planned, float(np.max(t[idx][extended] + n[extended] * dt) - move.request_time))
+    return MoveSummary(
+        move.request_time, float(move.target), move.motion_time, arrival, at_arrival, settled, planned, time_optimal
     )
 
 

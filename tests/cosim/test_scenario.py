@@ -13,10 +13,10 @@ def test_builtins_load_with_the_papers_figures():
         assert s.name == name
         assert s.duration == 2.5
         assert s.controller.model.dt == 0.01
-        assert (s.controller.n_max, s.controller.n_min) == (80, 6)
-        assert s.moves == [sc.Move(time=0.4, target=0.2, motion_time=0.6)]
+        assert (s.controller.settings.n_max, s.controller.settings.n_min) == (80, 6)
+        assert s.moves == [sc.MoveRequest(time=0.4, target=0.2, motion_time=0.6)]
         assert s.noise.std == pytest.approx(0.5e-6, rel=1e-12)
-        assert s.controller.estimator.gain == [76.75, 47.40, 541.07]
+        assert s.controller.settings.estimator.gain == (76.75, 47.40, 541.07)
     assert sc.load("paper").plant.parameters == {"friction_model": "paper"}
     assert sc.load("motor").plant.parameters == {"friction_model": "physical"}
 
@@ -121,9 +121,12 @@ def test_unknown_scenario_and_missing_file(tmp_path):
 
 def test_by_kind_tunes_one_controller_and_is_checked():
     s = sc.load("motor")
-    tuned, base = s.controller_for("offset-free-eompc"), s.controller_for("offset-free-mpc")
-    assert (tuned.n_min, tuned.estimator.bandwidth_hz, tuned.estimator.gain) == (4, 8.0, [])
-    assert (base.n_min, base.estimator.gain) == (6, [76.75, 47.40, 541.07])
+    tuned = s.controller_for("offset-free-eompc").settings
+    base = s.controller_for("offset-free-mpc").settings
+    # gain = [] in the file: no explicit gain (TOML has no null), so the bandwidth places the poles.
+    assert (tuned.n_min, tuned.estimator.bandwidth_hz, tuned.estimator.gain) == (4, 8.0, None)
+    assert tuned.estimator.source == "bandwidth"
+    assert (base.n_min, base.estimator.gain) == (6, (76.75, 47.40, 541.07))
     assert tuned.u_max == base.u_max == 3.0  # everything else is the [controller] table
     assert s.controller_for().kind == "offset-free-eompc"
     assert s.controller_for("eompc").kind == "eompc"
@@ -162,7 +165,8 @@ def test_duration_is_a_whole_number_of_samples(duration, found):
     with pytest.raises(sc.ScenarioError) as info:
         sc.load("paper", [f"duration={duration}"])
     assert str(info.value) == (
-        f"scenario 'paper': duration (from --set): expected a whole number (>= 1) of sample times 0.01 s, found {found} s"
+        "scenario 'paper': duration (from --set): "
+        f"expected a whole number (>= 1) of sample times 0.01 s, found {found} s"
     )
 
 
