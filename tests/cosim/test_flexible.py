@@ -1,5 +1,5 @@
 """The second plant through the whole product: the flexible-axis FMU, a model identified from it, and
-offset-free EOMPC on it (issue 6). Real FMU, real identification experiment, real controllers."""
+offset-free EOMPC on it. Real FMU, real identification experiment, real controllers."""
 
 import numpy as np
 import pytest
@@ -76,7 +76,7 @@ def test_without_friction_it_arrives_on_time_and_the_resonance_stays_quiet(seed)
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
 def test_with_motor_friction_it_arrives_on_time_and_ends_at_the_noise_level(seed):
-    """Issue 6: on the flexible axis with motor stick-slip, offset-free EOMPC with the identified model
+    """On the flexible axis with motor stick-slip, offset-free EOMPC with the identified model
     arrives in the requested motion time, ends at the noise level (RMS over the last 0.5 s at most
     2 um; 1.47 um at worst over seeds 1-30) and leaves both resonances quiet after the arrival."""
     result = master.run(scenario.load("flexible", [f"noise.seed={seed}"]), logs=[])

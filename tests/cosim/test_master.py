@@ -1,6 +1,7 @@
 """Integration: the real FMU, the real controllers and QP solvers, real .rrd/.mcap files read back.
 
-Behaviour per ../shared/SPEC.md section 5 and issue 4, on the built-in `paper` and `motor` scenarios.
+Behaviour per docs/conventions.md §5, on the built-in `paper` and `motor` scenarios; on `motor` the
+requirement is an RMS error of at most 1.5 um over the last 0.5 s.
 """
 
 import math
@@ -32,12 +33,12 @@ def runs(tmp_path_factory):
 def test_offset_free_eompc_arrives_on_time_at_the_noise_level(runs, name):
     s = runs[name, "offset-free-eompc"].summary
     move = s.moves[0]
-    assert abs(move.error_at_arrival_m) < 0.5e-3  # SPEC 5: well under 0.5 mm at t = 1.0 s
-    assert s.rms_error_m <= 1.5e-6  # issue 4: at most 1.5 um over the last 0.5 s
+    assert abs(move.error_at_arrival_m) < 0.5e-3  # docs/conventions.md §5: well under 0.5 mm at t = 1.0 s
+    assert s.rms_error_m <= 1.5e-6  # at most 1.5 um over the last 0.5 s
     assert s.max_abs_current_A < 3.0 - 1e-3  # inside the bounds without touching them
     assert move.planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
     assert not move.time_optimal
-    # SPEC 5: at the noise level within 0.15 s of the arrival; the stick-slip plant needs longer.
+    # docs/conventions.md §5: at the noise level within 0.15 s of the arrival; the stick-slip plant needs longer.
     assert move.settling_time_s is not None
     assert move.settling_time_s <= 0.6 + (0.15 + 1e-9 if name == "paper" else 0.6)
 

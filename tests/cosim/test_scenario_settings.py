@@ -2,6 +2,7 @@
 controller's own defaults and checks; the errors name the key and line."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -156,3 +157,45 @@ def test_the_python_api_reaches_the_same_settings():
     s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, settings=tuned))
     built = master.build_controller(s)
     assert built.settings == tuned and built.estimator_source == "bandwidth 8 Hz"
+
+
+def documented(name):
+    """(table, key, value, live) for each key line of a built-in file, commented-out examples too,
+    and the keys whose line has no comment."""
+    table, keys, bare = "", [], []
+    previous = ""
+    for line in sc.builtin_text(name).splitlines():
+        if header := re.match(r"^\[+([^\]]+)\]+", line):
+            table = header.group(1)
+        elif key := re.match(r"^(#\s*)?([A-Za-z_]\w*) = (.+?)(\s+#.*)?$", line):
+            comment, live = key.group(4), key.group(1) is None
+            keys.append((table, key.group(2), key.group(3), live))
+            if live and not comment and not previous.startswith(f"# {key.group(2)}:"):
+                bare.append(f"{table}.{key.group(2)}")
+        previous = line
+    return keys, bare
+
+
+@pytest.mark.parametrize("name", sc.BUILTIN_SCENARIOS)
+def test_the_builtin_files_document_every_setting_with_a_comment(name):
+    keys, bare = documented(name)
+    assert bare == []
+    shown = {(table, key) for table, key, _, _ in keys}
+    for cls, table in ((ctl.ControllerSettings, "controller"), (ctl.EstimatorSettings, "controller.estimator")):
+        missing = {key for key in cls.TOML_TYPES if key != "estimator"} - {k for t, k in shown if t == table}
+        assert not missing, f"{name}: [{table}] shows no {sorted(missing)}"
+
+
+@pytest.mark.parametrize("name", sc.BUILTIN_SCENARIOS)
+def test_the_builtin_files_examples_build_a_controller(name):
+    """Each commented-out example, uncommented, loads and builds (placeholders `[...]` aside)."""
+    keys, _ = documented(name)
+    examples = [(t, k, v) for t, k, v, live in keys if not live and "..." not in v and k != "file"]
+    assert examples
+    groups = [[e] for e in examples if not e[1].startswith("kalman")]
+    groups.append([e for e in examples if e[1].startswith("kalman")])
+    for group in groups:
+        overrides = [f"{t}.{k}={v}" for t, k, v in group]
+        if group[0][0] == "controller.estimator":
+            overrides.insert(0, "controller.estimator.gain=[]")
+        master.build_controller(sc.load(name, overrides), "offset-free-mpc")
