@@ -52,6 +52,34 @@ def _check_weight(name: str, value: Any, *, definite: bool) -> None:
         raise SettingsError(f"{name}: expected a {kind} weight but found {value!r}")
 
 
+def _check_bounds(lo_name: str, lo_value: Any, hi_name: str, hi_value: Any) -> None:
+    lo, hi = np.array(lo_value, dtype=float), np.array(hi_value, dtype=float)
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+        raise SettingsError(f"{lo_name}, {hi_name}: expected numbers but found {lo.tolist()}, {hi.tolist()}")
+    try:
+        ok = bool(np.all(lo < hi))
+    except ValueError:  # shapes that do not broadcast
+        ok = False
+    if not ok:
+        raise SettingsError(
+            f"{lo_name} < {hi_name}: expected lower below upper but found {lo.tolist()} and {hi.tolist()}"
+        )
+
+
+def _stable_poles(value: Any) -> tuple[complex, ...]:
+    p = np.array(value, dtype=complex).ravel()
+    if p.size == 0 or not np.all(np.isfinite(p)) or np.any(np.abs(p) >= 1.0):
+        raise SettingsError(f"poles: expected stable discrete poles (|z| < 1) but found {value!r}")
+    return tuple(complex(z) for z in p)
+
+
+def _check_covariance(name: str, value: Any) -> None:
+    """A scalar, a diagonal (vector) or a matrix with no negative variance."""
+    q = _finite_array(name, value)
+    if np.any(np.diag(np.atleast_2d(q)) < 0) if q.ndim == 2 else np.any(q < 0):
+        raise SettingsError(f"{name}: expected a positive semi-definite covariance but found {value!r}")
+
+
 @dataclass(frozen=True)
 class EstimatorSettings:
     """How the Luenberger gain of Eq. (3)-(4) is obtained.
@@ -119,16 +147,9 @@ class EstimatorSettings:
         if self.gain is not None:
             _finite_array("gain", self.gain)
         if self.poles is not None:
-            p = np.array(self.poles, dtype=complex).ravel()
-            if p.size == 0 or not np.all(np.isfinite(p)) or np.any(np.abs(p) >= 1.0):
-                raise SettingsError(f"poles: expected stable discrete poles (|z| < 1) but found {self.poles!r}")
-            object.__setattr__(self, "poles", tuple(complex(z) for z in p))
+            object.__setattr__(self, "poles", _stable_poles(self.poles))
         if self.kalman_q is not None:
-            q = _finite_array("kalman_q", self.kalman_q)
-            if np.any(np.diag(np.atleast_2d(q)) < 0) if q.ndim == 2 else np.any(q < 0):
-                raise SettingsError(
-                    f"kalman_q: expected a positive semi-definite covariance but found {self.kalman_q!r}"
-                )
+            _check_covariance("kalman_q", self.kalman_q)
             _check_weight("kalman_r", self.kalman_r, definite=True)
 
     @property
@@ -232,18 +253,7 @@ class ControllerSettings:
         if self.n_min > self.n_max:
             raise SettingsError(f"n_min: expected at most n_max = {self.n_max} but found {self.n_min}")
         for lo_name, hi_name in (("u_min", "u_max"), ("y_min", "y_max")):
-            lo = np.array(getattr(self, lo_name), dtype=float)
-            hi = np.array(getattr(self, hi_name), dtype=float)
-            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
-                raise SettingsError(f"{lo_name}, {hi_name}: expected numbers but found {lo.tolist()}, {hi.tolist()}")
-            try:
-                ok = bool(np.all(lo < hi))
-            except ValueError:
-                ok = False
-            if not ok:
-                raise SettingsError(
-                    f"{lo_name} < {hi_name}: expected lower below upper but found {lo.tolist()} and {hi.tolist()}"
-                )
+            _check_bounds(lo_name, getattr(self, lo_name), hi_name, getattr(self, hi_name))
         _check_weight("r", self.r, definite=True)
         _check_weight("ru", self.ru, definite=True)
         _check_weight("qy", self.qy, definite=False)

@@ -217,18 +217,24 @@ def _check(s: Scenario, src: Source) -> None:
             fail(f"moves.{i}.time", f"expected request times >= 0 in increasing order, found {move.time}")
         previous = move.time
     for kind, c in (("", s.controller), *s.tuned.items()):
-        prefix = ("controller", "by_kind", kind) if kind else ("controller",)
-        _check_model(c.model, (*prefix, "model"), src)
-        samples = s.duration / c.model.dt
-        if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
-            fail("duration", f"expected a whole number (>= 1) of sample times {c.model.dt:g} s, found {s.duration:g} s")
-        bounds = _position_bounds(c)
-        for i, move in enumerate(s.moves):
-            if bounds is not None and not bounds[0] <= move.target <= bounds[1]:
-                fail(
-                    f"moves.{i}.target",
-                    f"target {move.target} m is outside the position bounds [{bounds[0]}, {bounds[1]}] m",
-                )
+        _check_controller(s, ("controller", "by_kind", kind) if kind else ("controller",), c, src)
+
+
+def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src: Source) -> None:
+    """The model of `c` and what it implies for the scenario: whole samples, reachable targets."""
+    _check_model(c.model, (*path, "model"), src)
+    samples = s.duration / c.model.dt
+    if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
+        raise src.error(
+            ("duration",), f"expected a whole number (>= 1) of sample times {c.model.dt:g} s, found {s.duration:g} s"
+        )
+    bounds = _position_bounds(c)
+    for i, move in enumerate(s.moves):
+        if bounds is not None and not bounds[0] <= move.target <= bounds[1]:
+            raise src.error(
+                ("moves", str(i), "target"),
+                f"target {move.target} m is outside the position bounds [{bounds[0]}, {bounds[1]}] m",
+            )
 
 
 def _position_bounds(c: ControllerSpec) -> tuple[float, float] | None:

@@ -97,12 +97,7 @@ def build(cls: type[T], data: Any, path: tuple[str, ...], src: Source) -> T:
         raise src.error(path, f"expected a table, found {type(data).__name__}")
     schema: type = cls
     own, inline = _keys(schema)
-    known = set(own) | {key for tp in inline.values() for key in _keys(tp)[0]}
-    for key in data:
-        if key not in known:
-            close = difflib.get_close_matches(key, sorted(known), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else f"; expected one of {', '.join(sorted(known))}"
-            raise src.error((*path, key), f"unknown key {key!r}{hint}")
+    _check_known(data, set(own) | {key for tp in inline.values() for key in _keys(tp)[0]}, path, src)
     values = {}
     for name, tp in own.items():
         f = next(f for f in fields(schema) if f.name == name)
@@ -113,6 +108,14 @@ def build(cls: type[T], data: Any, path: tuple[str, ...], src: Source) -> T:
     for name, tp in inline.items():
         values[name] = build(tp, {k: v for k, v in data.items() if k in _keys(tp)[0]}, path, src)
     return _construct(cls, values, path, src)
+
+
+def _check_known(data: dict[str, Any], known: set[str], path: tuple[str, ...], src: Source) -> None:
+    for key in data:
+        if key not in known:
+            close = difflib.get_close_matches(key, sorted(known), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else f"; expected one of {', '.join(sorted(known))}"
+            raise src.error((*path, key), f"unknown key {key!r}{hint}")
 
 
 def _settings_module() -> types.ModuleType:
@@ -198,15 +201,14 @@ def _array(value: Any, path: tuple[str, ...], src: Source, *, optional: bool) ->
         return float(value)
     if value == [] and optional:
         return None
-    if isinstance(value, list) and value and all(_is_number(v) for v in value):
+    if _numbers(value):
         return tuple(float(v) for v in value)
-    if (
-        isinstance(value, list)
-        and value
-        and all(isinstance(row, list) and row and all(_is_number(v) for v in row) for row in value)
-        and len({len(row) for row in value}) == 1
-    ):
+    if isinstance(value, list) and value and all(_numbers(row) for row in value) and len(set(map(len, value))) == 1:
         return tuple(tuple(float(v) for v in row) for row in value)
-    raise src.error(
-        path, f"expected a number, a list of numbers or a matrix (rows of equal length), found {describe(value)}"
-    )
+    message = "expected a number, a list of numbers or a matrix (rows of equal length)"
+    raise src.error(path, f"{message}, found {describe(value)}")
+
+
+def _numbers(value: Any) -> bool:
+    """A non-empty list of numbers."""
+    return isinstance(value, list) and bool(value) and all(_is_number(v) for v in value)
