@@ -9,6 +9,7 @@ record, step. The master opens the recorders the scenario (or `logs`) asks for t
 from __future__ import annotations
 
 import math
+import pickle
 import signal
 import threading
 import time
@@ -203,7 +204,7 @@ class Session:
 
     def __init__(self) -> None:
         self._plants: dict[tuple[str, fmu_mod.Mapping], fmu_mod.Plant] = {}
-        self._controllers: dict[str, ctl.Controller] = {}
+        self._controllers: dict[bytes, ctl.Controller] = {}
 
     def plant(self, path: Path, mapping: fmu_mod.Mapping, parameters: dict[str, Any]) -> fmu_mod.Plant:
         key = (str(Path(path).resolve()), mapping)
@@ -215,7 +216,9 @@ class Session:
         return plant
 
     def controller(self, scenario: Scenario, kind: str) -> ctl.Controller:
-        key = repr(scenario.controller_for(kind))  # settings are plain data: their repr identifies them
+        # The controller's kind, model and settings are plain data (numpy arrays, where the Python API
+        # put them, included): their pickle identifies them, where a repr would round arrays.
+        key = pickle.dumps(scenario.controller_for(kind))
         controller = self._controllers.get(key)
         if controller is None:
             controller = self._controllers[key] = build_controller(scenario, kind)

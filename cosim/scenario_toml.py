@@ -132,7 +132,7 @@ def _keys(cls: type) -> tuple[dict[str, Any], dict[str, type]]:
     if table is not None:
         return dict(table), {}
     hints = typing.get_type_hints(cls, localns=vars(settings))  # the schema names the settings classes
-    own = {f.name: hints[f.name] for f in fields(cls) if not f.metadata}
+    own = {f.name: hints[f.name] for f in fields(cls) if not f.metadata.keys() & {"inline", "filled_by_loader"}}
     inline = {f.name: hints[f.name] for f in fields(cls) if f.metadata.get("inline")}
     return own, inline
 

@@ -4,6 +4,7 @@ Behaviour per docs/conventions.md §5, on the built-in `paper` and `motor` scena
 requirement is an RMS error of at most 1.5 um over the last 0.5 s.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -139,3 +140,18 @@ def test_a_session_reuses_plant_and_controller_and_gives_the_same_runs():
         np.testing.assert_array_equal(reused[m].arrays["current"], fresh[m].arrays["current"])
     assert fresh[4.5].summary.energy_A2 != fresh[5.5].summary.energy_A2  # the parameter did change the plant
     assert not Path(unzipped).exists()  # closing the session removed the extracted FMU
+
+
+def test_a_session_tells_apart_settings_that_differ_below_print_precision():
+    base = scenario.load("paper")
+
+    def with_gain(gain):
+        estimator = dataclasses.replace(base.controller.settings.estimator, gain=np.array(gain))
+        settings = dataclasses.replace(base.controller.settings, estimator=estimator)
+        return dataclasses.replace(base, controller=dataclasses.replace(base.controller, settings=settings))
+
+    with master.Session() as session:
+        first = session.controller(with_gain([76.75, 47.40, 541.07]), "offset-free-mpc")
+        again = session.controller(with_gain([76.75, 47.40, 541.07]), "offset-free-mpc")
+        other = session.controller(with_gain([76.75, 47.40, 541.07 + 1e-9]), "offset-free-mpc")
+    assert again is first and other is not first

@@ -199,3 +199,13 @@ def test_the_builtin_files_examples_build_a_controller(name):
         if group[0][0] == "controller.estimator":
             overrides.insert(0, "controller.estimator.gain=[]")
         master.build_controller(sc.load(name, overrides), "offset-free-mpc")
+
+
+def test_a_sweep_varies_any_setting():
+    from cosim import sweep
+
+    vary = ["controller.r=0.5,2", "controller.estimator.kalman_r=1e-12,1e-10"]
+    kalman = ["controller.estimator.gain=[]", "controller.estimator.kalman_q=1e-6", "controller.estimator.kalman_r=1"]
+    _, runs = sweep.grid("paper", vary, controllers=["eompc"], overrides=kalman)
+    settings = [master.build_controller(r.scenario, r.controller).settings for r in runs]
+    assert [(s.r, s.estimator.kalman_r) for s in settings] == [(0.5, 1e-12), (0.5, 1e-10), (2.0, 1e-12), (2.0, 1e-10)]
