@@ -1,8 +1,10 @@
 """Integration: the real FMU, the real controllers and QP solvers, real .rrd/.mcap files read back.
 
-Behaviour per ../shared/SPEC.md section 5 and issue 4, on the built-in `paper` and `motor` scenarios.
+Behaviour per docs/conventions.md §5, on the built-in `paper` and `motor` scenarios; on `motor` the
+requirement is an RMS error of at most 1.5 um over the last 0.5 s.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -32,12 +34,12 @@ def runs(tmp_path_factory):
 def test_offset_free_eompc_arrives_on_time_at_the_noise_level(runs, name):
     s = runs[name, "offset-free-eompc"].summary
     move = s.moves[0]
-    assert abs(move.error_at_arrival_m) < 0.5e-3  # SPEC 5: well under 0.5 mm at t = 1.0 s
-    assert s.rms_error_m <= 1.5e-6  # issue 4: at most 1.5 um over the last 0.5 s
+    assert abs(move.error_at_arrival_m) < 0.5e-3  # docs/conventions.md §5: well under 0.5 mm at t = 1.0 s
+    assert s.rms_error_m <= 1.5e-6  # at most 1.5 um over the last 0.5 s
     assert s.max_abs_current_A < 3.0 - 1e-3  # inside the bounds without touching them
     assert move.planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
     assert not move.time_optimal
-    # SPEC 5: at the noise level within 0.15 s of the arrival; the stick-slip plant needs longer.
+    # docs/conventions.md §5: at the noise level within 0.15 s of the arrival; the stick-slip plant needs longer.
     assert move.settling_time_s is not None
     assert move.settling_time_s <= 0.6 + (0.15 + 1e-9 if name == "paper" else 0.6)
 
@@ -138,3 +140,18 @@ def test_a_session_reuses_plant_and_controller_and_gives_the_same_runs():
         np.testing.assert_array_equal(reused[m].arrays["current"], fresh[m].arrays["current"])
     assert fresh[4.5].summary.energy_A2 != fresh[5.5].summary.energy_A2  # the parameter did change the plant
     assert not Path(unzipped).exists()  # closing the session removed the extracted FMU
+
+
+def test_a_session_tells_apart_settings_that_differ_below_print_precision():
+    base = scenario.load("paper")
+
+    def with_gain(gain):
+        estimator = dataclasses.replace(base.controller.settings.estimator, gain=np.array(gain))
+        settings = dataclasses.replace(base.controller.settings, estimator=estimator)
+        return dataclasses.replace(base, controller=dataclasses.replace(base.controller, settings=settings))
+
+    with master.Session() as session:
+        first = session.controller(with_gain([76.75, 47.40, 541.07]), "offset-free-mpc")
+        again = session.controller(with_gain([76.75, 47.40, 541.07]), "offset-free-mpc")
+        other = session.controller(with_gain([76.75, 47.40, 541.07 + 1e-9]), "offset-free-mpc")
+    assert again is first and other is not first
