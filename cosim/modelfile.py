@@ -10,8 +10,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 import controller as ctl
 from cosim.errors import InputError
 from cosim.tomlio import dumps_key, dumps_value
@@ -67,7 +65,7 @@ def read_model(path: Path) -> ctl.LTIModel:
 
     try:
         m = load_model(Path(path))
-        return ctl.LTIModel(A=np.array(m.A, float), B=np.array(m.B, float), C=np.array(m.C, float), dt=m.dt)
+        return m.lti()
     except ScenarioError as exc:
         raise ModelFileError(str(exc)) from None
     except ctl.ControllerError as exc:

@@ -26,7 +26,10 @@ def write_figures(runs: Sequence[RunResult], scenario: Scenario, out: Path) -> l
     out.mkdir(parents=True, exist_ok=True)
     bounds = sorted(
         {
-            (scenario.controller_for(r.summary.controller).u_min, scenario.controller_for(r.summary.controller).u_max)
+            (
+                scenario.controller_for(r.summary.controller).settings.u_min,
+                scenario.controller_for(r.summary.controller).settings.u_max,
+            )
             for r in runs
         }
     )

@@ -55,10 +55,6 @@ DEFAULT_SCENARIO = "motor"
 # the CLI does not import numpy and scipy.
 KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
 
-# The schema's names before they were told apart from the controller's and the FMU's (controller.Move,
-# fmu.Plant): kept for the modules that still use them.
-Model = ModelSpec
-
 
 def load(
     name_or_path: str | Path,

@@ -4,10 +4,10 @@ behind `[controller.by_kind.KIND]`."""
 from __future__ import annotations
 
 import re
-import tomllib
 from typing import Any
 
 from cosim.scenario_toml import ScenarioError
+from cosim.tomlio import parse_value
 
 
 def apply_override(data: dict[str, Any], item: str) -> None:
@@ -16,10 +16,7 @@ def apply_override(data: dict[str, Any], item: str) -> None:
     key = key.strip()
     if not sep or not key or not re.fullmatch(r"[A-Za-z0-9_.\-]+", key):
         raise ScenarioError(f"bad --set {item!r}: expected key=value, for example plant.parameters.mass=5.5")
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()
+    value = parse_value(raw)
     parts = key.split(".")
     node: Any = data
     for i, part in enumerate(parts[:-1]):

@@ -92,15 +92,6 @@ class ControllerSpec:
     # each baseline may get its own tuning. Checked on load; see Scenario.controller_for.
     by_kind: dict[str, Any] = field(default_factory=dict)
 
-    # The current bounds, read by cosim/plots.py; to go once it reads settings.u_min and settings.u_max.
-    @property
-    def u_min(self) -> Any:
-        return self.settings.u_min
-
-    @property
-    def u_max(self) -> Any:
-        return self.settings.u_max
-
 
 @dataclass(frozen=True)
 class MoveRequest:

@@ -247,7 +247,7 @@ def test_model_table_has_the_keys_of_a_scenarios_controller_model(tmp_path: Path
     path = idm.write_model(tmp_path / "m.toml", physical)
     data = tomllib.loads(path.read_text())
     assert set(data["model"]) == {"dt", "A", "B", "C"}
-    assert set(data["model"]) <= {f.name for f in fields(scenario.Model)}
+    assert set(data["model"]) <= {f.name for f in fields(scenario.ModelSpec)}
     model = scenario.load_model(path)  # what `[controller.model] file = ...` reads
     assert np.array_equal(np.array(model.A), physical.model.A)
     assert np.array_equal(np.array(model.B), physical.model.B)
