@@ -47,26 +47,20 @@ void model_update_outputs(ModelData *m) {
     m->friction_current = axis_friction(&p, &m->state, m->motor_current, &m->stuck);
 }
 
-int model_do_step(ModelData *m, double h, char message[MODEL_MESSAGE_SIZE]) {
-    const AxisParameters p = parameters(m);
-    /* n equal internal steps of at most internal_step that end exactly at h */
-    double n = ceil(h / m->internal_step * (1.0 - 1e-12));
-    if (n < 1.0) n = 1.0;
-    if (n > 1e9) {
-        snprintf(message, MODEL_MESSAGE_SIZE,
-                 "communicationStepSize = %.17g needs %.3g internal steps of internal_step = %.17g (limit 1e9)",
-                 h, n, m->internal_step);
-        return 1;
-    }
-    const AxisFlow flow = axis_flow(&p, h / n); /* the exact solution over one internal step, once */
-    AxisState s = m->state;
-    for (long k = 0; k < (long)n; k++) s = axis_advance(&p, &flow, s, m->motor_current);
-    if (!isfinite(s.x1) || !isfinite(s.v1) || !isfinite(s.x2) || !isfinite(s.v2)) {
-        snprintf(message, MODEL_MESSAGE_SIZE,
-                 "the state became non-finite (motor_position = %g, motor_velocity = %g, load_position = %g, "
-                 "load_velocity = %g)", s.x1, s.v1, s.x2, s.v2);
-        return 1;
-    }
-    m->state = s;
-    return 0;
+void model_prepare_step(const ModelData *m, double dt, ModelStep *step) {
+    step->parameters = parameters(m);
+    step->flow = axis_flow(&step->parameters, dt); /* the exact solution over one internal step, once */
+}
+
+void model_advance(ModelData *m, const ModelStep *step) {
+    m->state = axis_advance(&step->parameters, &step->flow, m->state, m->motor_current);
+}
+
+int model_check_state(const ModelData *m, char message[MODEL_MESSAGE_SIZE]) {
+    const AxisState *s = &m->state;
+    if (isfinite(s->x1) && isfinite(s->v1) && isfinite(s->x2) && isfinite(s->v2)) return 0;
+    snprintf(message, MODEL_MESSAGE_SIZE,
+             "the state became non-finite (motor_position = %g, motor_velocity = %g, load_position = %g, "
+             "load_velocity = %g)", s->x1, s->v1, s->x2, s->v2);
+    return 1;
 }

@@ -32,4 +32,10 @@ typedef struct {
     AxisState state;
 } ModelData;
 
+/* What one internal step needs: the parameters and the exact solution over its length. */
+typedef struct {
+    AxisParameters parameters;
+    AxisFlow flow;
+} ModelStep;
+
 #endif

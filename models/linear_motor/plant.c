@@ -44,24 +44,18 @@ void model_update_outputs(ModelData *m) {
     m->disturbance = motor_disturbance(&p, &m->state, m->u, &m->stuck);
 }
 
-int model_do_step(ModelData *m, double h, char message[MODEL_MESSAGE_SIZE]) {
-    const MotorParameters p = parameters(m);
-    /* n equal internal steps of at most internal_step that end exactly at h */
-    double n = ceil(h / m->internal_step * (1.0 - 1e-12));
-    if (n < 1.0) n = 1.0;
-    if (n > 1e9) {
-        snprintf(message, MODEL_MESSAGE_SIZE,
-                 "communicationStepSize = %.17g needs %.3g internal steps of internal_step = %.17g (limit 1e9)",
-                 h, n, m->internal_step);
-        return 1;
-    }
-    const double dt = h / n;
-    MotorState s = m->state;
-    for (long i = 0; i < (long)n; i++) s = motor_advance(&p, s, m->u, dt);
-    if (!isfinite(s.x) || !isfinite(s.v)) {
-        snprintf(message, MODEL_MESSAGE_SIZE, "the state became non-finite (position = %g, velocity = %g)", s.x, s.v);
-        return 1;
-    }
-    m->state = s;
-    return 0;
+void model_prepare_step(const ModelData *m, double dt, ModelStep *step) {
+    step->parameters = parameters(m);
+    step->dt = dt;
+}
+
+void model_advance(ModelData *m, const ModelStep *step) {
+    m->state = motor_advance(&step->parameters, m->state, m->u, step->dt);
+}
+
+int model_check_state(const ModelData *m, char message[MODEL_MESSAGE_SIZE]) {
+    const MotorState *s = &m->state;
+    if (isfinite(s->x) && isfinite(s->v)) return 0;
+    snprintf(message, MODEL_MESSAGE_SIZE, "the state became non-finite (position = %g, velocity = %g)", s->x, s->v);
+    return 1;
 }

@@ -30,4 +30,10 @@ typedef struct {
     MotorState state;
 } ModelData;
 
+/* What one internal step needs: the parameters and its length. */
+typedef struct {
+    MotorParameters parameters;
+    double dt;
+} ModelStep;
+
 #endif

@@ -113,42 +113,33 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return (fmi2Status)instance_reset(INSTANCE(c));
 }
 
-/* get and set: one loop for every type */
-#define GET(c, name, type, vr, nvr, value, cast)                                                                \
+/* get and set: how an element of each array type travels as a double (the loop is instance.c's) */
+VALUE_ACCESS(fmi2Real, real)
+VALUE_ACCESS(fmi2Integer, integer)
+VALUE_ACCESS(fmi2Boolean, boolean)
+
+#define GET(c, name, type, vr, nvr, value, store)                                                             \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        Instance *inst = INSTANCE(c);                                                                           \
-        if (nvr && (!vr || !value)) return (fmi2Status)instance_not_supported(inst, name " with NULL arrays"); \
-        Status status = instance_prepare_get(inst, name);                                                       \
-        for (size_t i = 0; i < nvr && status == STATUS_OK; i++) {                                               \
-            double v = 0.0;                                                                                     \
-            status = instance_get(inst, name, vr[i], type, &v);                                                 \
-            if (status == STATUS_OK) value[i] = (cast)v;                                                        \
-        }                                                                                                       \
-        return (fmi2Status)status;                                                                              \
+        return (fmi2Status)instance_get_values(INSTANCE(c), name, type, vr, nvr, value, store);                \
     } while (0)
 
-#define SET(c, name, type, vr, nvr, value)                                                                      \
+#define SET(c, name, type, vr, nvr, value, load)                                                              \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        Instance *inst = INSTANCE(c);                                                                           \
-        if (nvr && (!vr || !value)) return (fmi2Status)instance_not_supported(inst, name " with NULL arrays"); \
-        Status status = STATUS_OK;                                                                              \
-        for (size_t i = 0; i < nvr && status == STATUS_OK; i++)                                                 \
-            status = instance_set(inst, name, vr[i], type, (double)value[i]);                                   \
-        return (fmi2Status)status;                                                                              \
+        return (fmi2Status)instance_set_values(INSTANCE(c), name, type, vr, nvr, value, load);                 \
     } while (0)
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    GET(c, "fmi2GetReal", TYPE_REAL, vr, nvr, value, fmi2Real);
+    GET(c, "fmi2GetReal", TYPE_REAL, vr, nvr, value, store_real);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    GET(c, "fmi2GetInteger", TYPE_INTEGER, vr, nvr, value, fmi2Integer);
+    GET(c, "fmi2GetInteger", TYPE_INTEGER, vr, nvr, value, store_integer);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    GET(c, "fmi2GetBoolean", TYPE_BOOLEAN, vr, nvr, value, fmi2Boolean);
+    GET(c, "fmi2GetBoolean", TYPE_BOOLEAN, vr, nvr, value, store_boolean);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
@@ -159,15 +150,15 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    SET(c, "fmi2SetReal", TYPE_REAL, vr, nvr, value);
+    SET(c, "fmi2SetReal", TYPE_REAL, vr, nvr, value, load_real);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    SET(c, "fmi2SetInteger", TYPE_INTEGER, vr, nvr, value);
+    SET(c, "fmi2SetInteger", TYPE_INTEGER, vr, nvr, value, load_integer);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    SET(c, "fmi2SetBoolean", TYPE_BOOLEAN, vr, nvr, value);
+    SET(c, "fmi2SetBoolean", TYPE_BOOLEAN, vr, nvr, value, load_boolean);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {

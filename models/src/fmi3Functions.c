@@ -117,63 +117,56 @@ fmi3Status fmi3Reset(fmi3Instance c) {
     return (fmi3Status)instance_reset(INSTANCE(c));
 }
 
-/* get and set: one loop for every supported type */
-#define GET(c, name, type, vr, nvr, values, nValues, cast)                                                     \
+/* get and set: how an element of each array type travels as a double (the loop is instance.c's) */
+VALUE_ACCESS(fmi3Float64, float64)
+VALUE_ACCESS(fmi3Int64, int64)
+VALUE_ACCESS(fmi3Boolean, boolean)
+
+/* FMI 3.0 passes the array length apart from the number of value references */
+#define GET(c, name, type, vr, nvr, values, nValues, store)                                                   \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        Instance *inst = INSTANCE(c);                                                                           \
-        Status status = instance_check_count(inst, name, nvr, nValues);                                         \
-        if (status == STATUS_OK && nvr && (!vr || !values))                                                     \
-            return (fmi3Status)instance_not_supported(inst, name " with NULL arrays");                          \
-        if (status == STATUS_OK) status = instance_prepare_get(inst, name);                                     \
-        for (size_t i = 0; i < nvr && status == STATUS_OK; i++) {                                               \
-            double v = 0.0;                                                                                     \
-            status = instance_get(inst, name, vr[i], type, &v);                                                 \
-            if (status == STATUS_OK) values[i] = (cast)v;                                                       \
-        }                                                                                                       \
-        return (fmi3Status)status;                                                                              \
+        const Status counted = instance_check_count(INSTANCE(c), name, nvr, nValues);                           \
+        if (counted != STATUS_OK) return (fmi3Status)counted;                                                   \
+        return (fmi3Status)instance_get_values(INSTANCE(c), name, type, vr, nvr, values, store);               \
     } while (0)
 
-#define SET(c, name, type, vr, nvr, values, nValues, expr)                                                     \
+#define SET(c, name, type, vr, nvr, values, nValues, load)                                                    \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        Instance *inst = INSTANCE(c);                                                                           \
-        Status status = instance_check_count(inst, name, nvr, nValues);                                         \
-        if (status == STATUS_OK && nvr && (!vr || !values))                                                     \
-            return (fmi3Status)instance_not_supported(inst, name " with NULL arrays");                          \
-        for (size_t i = 0; i < nvr && status == STATUS_OK; i++)                                                 \
-            status = instance_set(inst, name, vr[i], type, expr);                                               \
-        return (fmi3Status)status;                                                                              \
+        const Status counted = instance_check_count(INSTANCE(c), name, nvr, nValues);                           \
+        if (counted != STATUS_OK) return (fmi3Status)counted;                                                   \
+        return (fmi3Status)instance_set_values(INSTANCE(c), name, type, vr, nvr, values, load);                \
     } while (0)
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
-    GET(c, "fmi3GetFloat64", TYPE_REAL, vr, nvr, values, nValues, fmi3Float64);
+    GET(c, "fmi3GetFloat64", TYPE_REAL, vr, nvr, values, nValues, store_float64);
 }
 
 fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int64 values[],
                         size_t nValues) {
-    GET(c, "fmi3GetInt64", TYPE_INTEGER, vr, nvr, values, nValues, fmi3Int64);
+    GET(c, "fmi3GetInt64", TYPE_INTEGER, vr, nvr, values, nValues, store_int64);
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
                           size_t nValues) {
-    GET(c, "fmi3GetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, fmi3Boolean);
+    GET(c, "fmi3GetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, store_boolean);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
                           size_t nValues) {
-    SET(c, "fmi3SetFloat64", TYPE_REAL, vr, nvr, values, nValues, values[i]);
+    SET(c, "fmi3SetFloat64", TYPE_REAL, vr, nvr, values, nValues, load_float64);
 }
 
 fmi3Status fmi3SetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int64 values[],
                         size_t nValues) {
-    SET(c, "fmi3SetInt64", TYPE_INTEGER, vr, nvr, values, nValues, (double)values[i]);
+    SET(c, "fmi3SetInt64", TYPE_INTEGER, vr, nvr, values, nValues, load_int64);
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
                           size_t nValues) {
-    SET(c, "fmi3SetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, values[i] ? 1.0 : 0.0);
+    SET(c, "fmi3SetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, load_boolean);
 }
 
 /* types this FMU has no variables of */

@@ -170,6 +170,11 @@ static const ModelVariable *lookup(Instance *inst, const char *function, unsigne
     return v;
 }
 
+static Status null_arrays(Instance *inst, const char *function) {
+    instance_log(inst, STATUS_ERROR, "%s with NULL arrays: not supported by this co-simulation FMU", function);
+    return STATUS_ERROR;
+}
+
 Status instance_set(Instance *inst, const char *function, unsigned int vr, VariableType type, double value) {
     const ModelVariable *v = lookup(inst, function, vr, type);
     if (!v) return STATUS_ERROR;
@@ -224,6 +229,44 @@ Status instance_check_count(Instance *inst, const char *function, size_t n_refs,
     return STATUS_ERROR;
 }
 
+Status instance_set_values(Instance *inst, const char *function, VariableType type, const unsigned int vr[],
+                           size_t nvr, const void *values, LoadValue load) {
+    if (nvr && (!vr || !values)) return null_arrays(inst, function);
+    Status status = STATUS_OK;
+    for (size_t i = 0; i < nvr && status == STATUS_OK; i++)
+        status = instance_set(inst, function, vr[i], type, load(values, i));
+    return status;
+}
+
+Status instance_get_values(Instance *inst, const char *function, VariableType type, const unsigned int vr[],
+                           size_t nvr, void *values, StoreValue store) {
+    if (nvr && (!vr || !values)) return null_arrays(inst, function);
+    Status status = instance_prepare_get(inst, function);
+    for (size_t i = 0; i < nvr && status == STATUS_OK; i++) {
+        double v = 0.0;
+        status = instance_get(inst, function, vr[i], type, &v);
+        if (status == STATUS_OK) store(values, i, v);
+    }
+    return status;
+}
+
+/* Advance the plant by h with the inputs held: n equal internal steps of at most internal_step that end
+ * exactly at h. Return 0 on success, else non-zero with a message (the state is then unusable). */
+static int advance(ModelData *m, double h, char message[MODEL_MESSAGE_SIZE]) {
+    double n = ceil(h / m->internal_step * (1.0 - 1e-12));
+    if (n < 1.0) n = 1.0;
+    if (n > 1e9) {
+        snprintf(message, MODEL_MESSAGE_SIZE,
+                 "communicationStepSize = %.17g needs %.3g internal steps of internal_step = %.17g (limit 1e9)",
+                 h, n, m->internal_step);
+        return 1;
+    }
+    ModelStep sub;
+    model_prepare_step(m, h / n, &sub);
+    for (long i = 0; i < (long)n; i++) model_advance(m, &sub);
+    return model_check_state(m, message);
+}
+
 Status instance_do_step(Instance *inst, const char *function, double current_time, double step) {
     if (inst->now.mode != MODE_STEP) return wrong_mode(inst, function, "step");
     if (!isfinite(step) || step <= 0.0) {
@@ -240,7 +283,7 @@ Status instance_do_step(Instance *inst, const char *function, double current_tim
     }
     const ModelData before = inst->now.data;
     char message[MODEL_MESSAGE_SIZE] = "";
-    if (model_do_step(&inst->now.data, step, message)) {
+    if (advance(&inst->now.data, step, message)) {
         inst->now.data = before;
         instance_log(inst, STATUS_DISCARD, "%s: step from t = %.17g discarded: %s", function, now, message);
         return STATUS_DISCARD;

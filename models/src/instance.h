@@ -50,6 +50,22 @@ Status instance_prepare_get(Instance *inst, const char *function);
 Status instance_get(Instance *inst, const char *function, unsigned int vr, VariableType type, double *value);
 Status instance_check_count(Instance *inst, const char *function, size_t n_refs, size_t n_values);
 
+/* The value arrays of the FMI calls, whatever their element type: the FMI glue supplies how one element
+ * is read or written as a double. */
+typedef double (*LoadValue)(const void *values, size_t i);
+typedef void (*StoreValue)(void *values, size_t i, double value);
+
+/* Defines load_<name> and store_<name> for arrays of T. */
+#define VALUE_ACCESS(T, name)                                                                                 \
+    static double load_##name(const void *values, size_t i) { return (double)((const T *)values)[i]; }      \
+    static void store_##name(void *values, size_t i, double v) { ((T *)values)[i] = (T)v; }
+
+/* Set or get nvr variables of one type, stopping at the first error (NULL arrays are refused). */
+Status instance_set_values(Instance *inst, const char *function, VariableType type, const unsigned int vr[],
+                           size_t nvr, const void *values, LoadValue load);
+Status instance_get_values(Instance *inst, const char *function, VariableType type, const unsigned int vr[],
+                           size_t nvr, void *values, StoreValue store);
+
 Status instance_do_step(Instance *inst, const char *function, double current_time, double step);
 
 Status instance_get_state(Instance *inst, const char *function, void **state);

@@ -1,8 +1,12 @@
 /* The interface between the FMI glue (instance.c, fmi2Functions.c, fmi3Functions.c), written once, and
- * one plant (models/<plant>/plant.h, plant.c). A plant provides:
+ * one plant (models/<plant>/plant.h, plant.c): the plant provides its physics, the glue the life cycle and
+ * the co-simulation step (the split into internal steps). A plant provides:
  *   - plant.h: the plain-data struct ModelData, one field per model variable, named like the variable
- *     (double for Real/Float64, int for Integer/Enumeration/Boolean), plus its internal state;
- *   - plant.c: the four model_* functions below;
+ *     (double for Real/Float64, int for Integer/Enumeration/Boolean), plus its internal state; among them
+ *     the fixed parameter `double internal_step`, the longest internal step [s];
+ *   - plant.h: the struct ModelStep, what one internal step needs (the parameters, whatever is computed
+ *     once per step length);
+ *   - plant.c: the model_* functions below;
  *   - modelDescription.fmi2.xml / .fmi3.xml, from which the build generates model_variables.h (the
  *     table of value references, names, types, start values and ranges).
  * ModelData must hold plain data only (no pointers): FMU states are copied and serialised bytewise. */
@@ -54,8 +58,13 @@ void model_initialize(ModelData *m);
 /* Compute the output fields from the state and the inputs. */
 void model_update_outputs(ModelData *m);
 
-/* Advance the state by h > 0 seconds with the inputs held. Return 0 on success, else non-zero with a
- * message (the caller then restores the state from before the step). */
-int model_do_step(ModelData *m, double h, char message[MODEL_MESSAGE_SIZE]);
+/* Prepare the internal steps of dt > 0 seconds that follow, with the inputs held. */
+void model_prepare_step(const ModelData *m, double dt, ModelStep *step);
+
+/* Advance the state by one internal step. */
+void model_advance(ModelData *m, const ModelStep *step);
+
+/* Return 0 when the state is finite, else non-zero with a message naming the state's values. */
+int model_check_state(const ModelData *m, char message[MODEL_MESSAGE_SIZE]);
 
 #endif
