@@ -1,4 +1,4 @@
-"""The recorder interface and the sample buffer that both recorders share.
+"""The recorder interface, and the sample buffer and life cycle that both recorders share.
 
 A recorder receives one `Signals` per control sample and writes it to a log file. To stay cheap in
 the stepping loop it only copies the numbers into preallocated arrays; every `FLUSH_PERIOD_S`
@@ -11,9 +11,11 @@ from __future__ import annotations
 import math
 import operator
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import numpy.typing as npt
 
 from cosim.errors import FailureError
 from cosim.signals import SCALAR_FIELDS, RunInfo, Signals
@@ -36,7 +38,7 @@ class Recorder(Protocol):
     def sample(self, t: float, s: Signals) -> None:
         """Record the sample taken at simulated time `t` (s)."""
 
-    def close(self, summary: dict | None = None, error: str | None = None) -> None:
+    def close(self, summary: dict[str, Any] | None = None, error: str | None = None) -> None:
         """Write what is buffered, the run summary and the error of a failed run; idempotent."""
 
 
@@ -51,22 +53,25 @@ class Batch:
     status: list[str]
 
     def __len__(self) -> int:
-        return self.time_ns.shape[0]
+        return int(self.time_ns.shape[0])
 
     def field(self, name: str) -> np.ndarray:
         """The values of one of `SCALAR_FIELDS` (or the derived `error`, `error_measured`)."""
-        if name == "error":
-            return self.field("position_ref") - self.field("position_true")
-        if name == "error_measured":
-            return self.field("position_ref") - self.field("position_measured")
-        return self.scalars[FIELD_INDEX[name]]
+        if name in _DIFFERENCES:
+            reference, position = _DIFFERENCES[name]
+            difference: np.ndarray = self.field(reference) - self.field(position)
+            return difference
+        row: np.ndarray = self.scalars[FIELD_INDEX[name]]
+        return row
 
 
 FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(SCALAR_FIELDS)}
+# the derived fields: name -> (minuend, subtrahend)
+_DIFFERENCES = {"error": ("position_ref", "position_true"), "error_measured": ("position_ref", "position_measured")}
 _GET_FIELDS = operator.attrgetter(*SCALAR_FIELDS[1:])
 
 
-def time_to_ns(t: np.ndarray) -> np.ndarray:
+def time_to_ns(t: npt.ArrayLike) -> np.ndarray:
     """Simulated seconds to integer nanoseconds, rounded (not truncated)."""
     return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
 
@@ -127,3 +132,52 @@ def _copy_plan(row: np.ndarray, plan: np.ndarray) -> None:
         m = min(n, row.shape[0])
         row[:m] = plan[:m]
         row[m:] = np.nan
+
+
+class BufferedRecorder:
+    """What both recorders share: samples are buffered and written a batch at a time, and close()
+    writes the rest and the end of the log once. A subclass writes a batch (`_write`), the end
+    (`_write_end`), releases its file whatever happened (`_release`) and may finish the file after
+    that (`_complete`)."""
+
+    def __init__(self, path: Path, info: RunInfo, flush_period_s: float) -> None:
+        self.path = Path(path)
+        self.info = info
+        self._buffer = SampleBuffer(info, flush_period_s)
+        self._samples = 0
+        self._closed = False
+
+    def sample(self, t: float, s: Signals) -> None:
+        if self._closed:
+            raise RecorderError(f"{type(self).__name__}({self.path}): sample after close")
+        if self._buffer.append(t, s):
+            self._write_taken()
+
+    def close(self, summary: dict[str, Any] | None = None, error: str | None = None) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._write_taken()
+            self._write_end(summary, error)
+        finally:
+            self._release()
+        self._complete()
+
+    def _write_taken(self) -> None:
+        batch = self._buffer.take()
+        if batch is not None:
+            self._samples += len(batch)
+            self._write(batch)
+
+    def _write(self, batch: Batch) -> None:
+        raise NotImplementedError
+
+    def _write_end(self, summary: dict[str, Any] | None, error: str | None) -> None:
+        raise NotImplementedError
+
+    def _release(self) -> None:
+        raise NotImplementedError
+
+    def _complete(self) -> None:
+        """After the file is released (nothing by default)."""

@@ -12,16 +12,17 @@ import json
 import struct
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
-from rerun.chunk import RrdReader
+from rerun.chunk import Chunk, RrdReader
 
 from cosim.errors import FailureError
 from cosim.recorders.mcapfile import FIELD_OF_KEY
-from cosim.recorders.rrd import FIELDS_OF_ENTITY, TIMELINE
+from cosim.recorders.rrd_layout import FIELDS_OF_ENTITY, TIMELINE
 from cosim.signals import SCALAR_FIELDS
 
 
@@ -56,42 +57,21 @@ def _assemble(
     return result
 
 
-def _rrd_chunks(path: Path) -> list:
+def _rrd_chunks(path: Path) -> list[Chunk]:
     """All chunks of a .rrd file, streamed: also a file without footer (its writer died)."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="RRD file has no footer")  # streaming handles it
         return RrdReader(path).stream().to_chunks()
 
 
-# The entities of files written before the series of a panel shared one entity: one series each.
-_RRD_ONE_SERIES_ENTITIES: dict[str, tuple[str, ...]] = {
-    "/motion_time/remaining": ("motion_time_remaining",),
-    "/position/reference": ("position_ref",),
-    "/position/measured": ("position_measured",),
-    "/position/true": ("position_true",),
-    "/current/applied": ("current",),
-    "/current/min": ("current_min",),
-    "/current/max": ("current_max",),
-    "/current/target": ("current_target",),
-    "/disturbance/acting": ("disturbance_acting",),
-    "/disturbance/estimate": ("disturbance_estimate",),
-    "/horizon/N": ("horizon",),
-    "/horizon/K_star": ("k_star",),
-    "/solver/solve_time_s": ("solve_time_s",),
-    "/solver/qps": ("qps",),
-    "/solver/iterations": ("iterations",),
-}
-
-
 def read_rrd(path: Path) -> dict[str, np.ndarray]:
     """The scalar signals of a .rrd file written by `RerunRecorder`, keyed by `SCALAR_FIELDS`.
 
     Each plotted entity holds several series: every row has one value per series, in the order of
-    `FIELDS_OF_ENTITY` (the entity's `SeriesLines` names them in the same order). Files of the
-    earlier layout, one entity per series, read too.
+    `FIELDS_OF_ENTITY` (the entity's `SeriesLines` names them in the same order).
     """
     path = Path(path)
-    fields_of = {**_RRD_ONE_SERIES_ENTITIES, **{"/" + entity: fields for entity, fields in FIELDS_OF_ENTITY.items()}}
+    fields_of = {"/" + entity: fields for entity, fields in FIELDS_OF_ENTITY.items()}
     times: dict[str, list[np.ndarray]] = {}
     values: dict[str, list[np.ndarray]] = {}
     try:
@@ -120,7 +100,7 @@ def read_rrd(path: Path) -> dict[str, np.ndarray]:
     return _assemble(times, values, path)
 
 
-def read_rrd_summary(path: Path) -> dict | None:
+def read_rrd_summary(path: Path) -> dict[str, Any] | None:
     """The `run/summary` document of a .rrd file ({"summary", "error", "samples"}), None if absent."""
     for chunk in _rrd_chunks(Path(path)):
         if chunk.entity_path != "/run/summary":
@@ -130,7 +110,8 @@ def read_rrd_summary(path: Path) -> dict | None:
         if "TextDocument:text" in names:
             texts = batch.column(names.index("TextDocument:text")).flatten().to_pylist()
             if texts:
-                return json.loads(texts[-1])
+                document: dict[str, Any] = json.loads(texts[-1])
+                return document
     return None
 
 
@@ -167,7 +148,7 @@ def read_mcap(path: Path) -> dict[str, np.ndarray]:
     by_topic: dict[str, list[Message]] = {}
     for message in messages:
         by_topic.setdefault(topic_of.get(message.channel_id, ""), []).append(message)
-    decoded_of: dict[str, list[dict]] = {}
+    decoded_of: dict[str, list[dict[str, Any]]] = {}
     for (topic, key), field in FIELD_OF_KEY.items():
         if field not in SCALAR_FIELDS or topic not in by_topic:
             continue
@@ -181,14 +162,14 @@ def read_mcap(path: Path) -> dict[str, np.ndarray]:
     return _assemble(times, values, path)
 
 
-def read_mcap_summary(path: Path) -> dict | None:
+def read_mcap_summary(path: Path) -> dict[str, Any] | None:
     """The last `/summary` message of an .mcap file ({"summary", "error", "samples"}), None if absent."""
     channels, messages, _ = _mcap_messages(Path(path))
     summary_ids = {cid for cid, channel in channels.items() if channel.topic == "/summary"}
     found = [m for m in messages if m.channel_id in summary_ids]
     if not found:
         return None
-    body = json.loads(found[-1].data)
+    body: dict[str, Any] = json.loads(found[-1].data)
     body.pop("timestamp", None)
     return body
 

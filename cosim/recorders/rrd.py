@@ -1,31 +1,11 @@
 """The Rerun recorder: one .rrd file per run, with its default blueprint stored in the file.
 
-Entities (timeline `sim_time`, simulated seconds), one per panel; each logs `rr.Scalars` with one
-value per series and row, named and coloured by a static `rr.SeriesLines` (see `PANELS`):
-- `motion_time`: the motion time T still to go (Fig. 4a)
-- `position`: reference, measured, true (Fig. 4b); `velocity`
-- `current`: applied, u_min, u_max, target u_ref (Fig. 4c)
-- `error`: reference - true position, reference - measurement (Fig. 4d)
-- `disturbance`: acting, estimate (Fig. 5 and 6)
-- `horizon`: N, K*; `solver`: solve time (s), QPs, iterations; `solver/status` (text, when it changes)
-- `plan/position`, `plan/current`: the controller's plan at each step, as bar charts (float32) over
-  the time ahead k * dt
-- `run/scenario`, `run/summary` (static documents), `run/events` (the error of a failed run)
-
-All signals of a batch (`RRD_FLUSH_PERIOD_S`, 1 s simulated) go to Rerun as one Arrow record
-batch, which becomes one chunk per entity: ten chunks per batch. The SDK's costs are per chunk
-(about 80 us of CPU each), which is why the series of a panel share one entity rather than one
-entity per series (20 chunks a batch before). The recording stream's file sink writes each batch
-soon after; the stream is flushed (about 1 ms) every `_FLUSH_EVERY_BATCHES` batches and on close.
-
-Memory: a file sink that writes the RRD footer keeps a row of its manifest in memory for every chunk
-written, until the end (about 0.8 kB a chunk with these components: 8 MiB per 1000 s simulated,
-rerun-io/rerun#12623). So the run is written without a footer, as any file is until its end, and
-close() writes the file again with one (`_write_indexed`): the same chunks read back one by one,
-those of each entity merged up to the SDK's live compaction limits (4096 rows, 384 KiB), so the
-closed file has about 1300 chunks per simulated hour instead of 36 000, a footer that small, and
-30 % fewer bytes. That takes about 1 s per 1000 s simulated (0.1 ms a chunk read) and, while it
-runs, some 20-30 MiB more memory, the same for a run of 5 minutes or an hour.
+What the file holds (entities, series, blueprint) is `rrd_layout`'s. All signals of a batch
+(`RRD_FLUSH_PERIOD_S`, 1 s simulated) go to Rerun as one Arrow record batch, which becomes one chunk
+per entity. The SDK's costs are per chunk, which is why the series of a panel share one entity
+rather than one entity per series. The recording stream's file sink writes each batch soon after;
+the stream is flushed every `_FLUSH_EVERY_BATCHES` batches and on close. The run is written without
+the RRD footer, and close() writes the file again with it (`rrd_rewrite`).
 """
 
 from __future__ import annotations
@@ -35,124 +15,39 @@ import json
 import os
 import sys
 import uuid
-import warnings
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 import rerun as rr
-import rerun.blueprint as rrb
-from rerun.chunk import Chunk, RrdReader
+from rerun.chunk import Chunk
 
 from cosim.jsonsafe import json_safe
-from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, RecorderError, SampleBuffer
-from cosim.signals import RunInfo, Signals
-
-TIMELINE = "sim_time"
-APPLICATION_ID = "cosim"
-
-_GREY = (150, 150, 150)
-_BLUE = (31, 119, 180)
-_ORANGE = (255, 127, 14)
-_GREEN = (44, 160, 44)
-_RED = (214, 39, 40)
-_PURPLE = (148, 103, 189)
-
-# The plotted signals, one entity per panel: each entity logs `rr.Scalars` with one value per series
-# and row (its series names and colours are logged once, statically, as `rr.SeriesLines`).
-# (entity path, ((field of Signals or derived, series name, colour), ...))
-PANELS: tuple[tuple[str, tuple[tuple[str, str, tuple[int, int, int]], ...]], ...] = (
-    ("motion_time", (("motion_time_remaining", "motion time remaining T (s)", _BLUE),)),
-    (
-        "position",
-        (
-            ("position_ref", "reference y_ref (m)", _GREY),
-            ("position_measured", "measured y (m)", _ORANGE),
-            ("position_true", "true position (m)", _BLUE),
-        ),
-    ),
-    (
-        "current",
-        (
-            ("current", "applied current u (A)", _BLUE),
-            ("current_min", "u_min (A)", _RED),
-            ("current_max", "u_max (A)", _RED),
-            ("current_target", "target u_ref (A)", _GREEN),
-        ),
-    ),
-    ("error", (("error", "y_ref - true position (m)", _BLUE), ("error_measured", "y_ref - measured (m)", _ORANGE))),
-    (
-        "disturbance",
-        (
-            ("disturbance_acting", "acting disturbance d (A)", _RED),
-            ("disturbance_estimate", "estimated disturbance d^ (A)", _BLUE),
-        ),
-    ),
-    ("horizon", (("horizon", "horizon N", _BLUE), ("k_star", "K* (samples to arrival)", _ORANGE))),
-    (
-        "solver",
-        (
-            ("solve_time_s", "controller time (s)", _BLUE),
-            ("qps", "QPs per step", _ORANGE),
-            ("iterations", "solver iterations", _GREEN),
-        ),
-    ),
-    ("velocity", (("velocity", "velocity (m/s)", _BLUE),)),
+from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, BufferedRecorder
+from cosim.recorders.rrd_layout import (
+    APPLICATION_ID,
+    FIELDS_OF_ENTITY,
+    PANELS,
+    PLAN_COLOURS,
+    PLAN_ENTITIES,
+    SERIES,
+    TIMELINE,
+    default_blueprint,
 )
-# (field, entity path, series name, colour), one per series
-SERIES: tuple[tuple[str, str, str, tuple[int, int, int]], ...] = tuple(
-    (field, entity, name, colour) for entity, series in PANELS for field, name, colour in series
-)
-# entity path -> the fields of its values, in order
-FIELDS_OF_ENTITY: dict[str, tuple[str, ...]] = {
-    entity: tuple(field for field, _, _ in series) for entity, series in PANELS
-}
-PLAN_ENTITIES = ("plan/position", "plan/current")
+from cosim.recorders.rrd_rewrite import write_indexed
+from cosim.signals import RunInfo
 
-
-def default_blueprint() -> rrb.Blueprint:
-    """The paper's Fig. 4 (a)-(d) on the left, Fig. 5 and 6 and the controller on the right."""
-
-    def series(
-        origin: str, name: str, legend: rrb.Corner2D = rrb.Corner2D.RightTop, **kwargs: object
-    ) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner=legend), **kwargs)
-
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                series("/motion_time", "(a) motion time T (s)"),
-                series("/position", "(b) position (m)", rrb.Corner2D.RightBottom),
-                series("/current", "(c) current (A)", rrb.Corner2D.RightBottom),
-                series("/error", "(d) output error (m)"),
-            ),
-            rrb.Vertical(
-                series("/disturbance", "Fig. 5 disturbance (A)"),
-                series(
-                    "/disturbance",
-                    "Fig. 6 disturbance, last 1.5 s before the cursor (A)",
-                    time_ranges=rrb.VisibleTimeRange(
-                        TIMELINE,
-                        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-1.5),
-                        end=rrb.TimeRangeBoundary.cursor_relative(),
-                    ),
-                ),
-                rrb.Tabs(
-                    series("/horizon", "horizon N and K*"),
-                    rrb.BarChartView(origin="/plan/position", name="plan: position (m) vs time ahead (s)"),
-                    rrb.BarChartView(origin="/plan/current", name="plan: current (A) vs time ahead (s)"),
-                    series("/solver", "controller time, QPs"),
-                    series("/velocity", "velocity (m/s)"),
-                    rrb.TextDocumentView(origin="/run/summary", name="run summary"),
-                ),
-            ),
-            column_shares=[1.0, 1.0],
-        ),
-        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-    )
+__all__ = [
+    "FIELDS_OF_ENTITY",
+    "PANELS",
+    "PLAN_ENTITIES",
+    "SERIES",
+    "TIMELINE",
+    "RerunRecorder",
+    "default_blueprint",
+]
 
 
 def _scalar_field(entity: str) -> pa.Field:
@@ -224,7 +119,7 @@ def _tensors(rows: np.ndarray) -> pa.ListArray:
     names = pa.nulls(n, _TENSOR_STRUCT.field("names").type)
     f32 = pa.ListArray.from_arrays(
         pa.array(np.arange(0, (n + 1) * k, k, dtype=np.int32)),
-        pa.array(rows.reshape(-1).astype(np.float32)),  # a copy, as in _one_per_row
+        pa.array(rows.reshape(-1).astype(np.float32)),  # a copy, as in _per_row
         type=_TENSOR_UNION.field(_F32_CODE).type,
     )
     children = list(_EMPTY_UNION_CHILDREN)
@@ -239,17 +134,13 @@ def _tensors(rows: np.ndarray) -> pa.ListArray:
     return pa.ListArray.from_arrays(per_row, tensors, type=_TENSOR_LIST)
 
 
-class RerunRecorder:
+class RerunRecorder(BufferedRecorder):
     """Writes the run to a Rerun .rrd file on its own recording stream (never the global one)."""
 
     def __init__(self, path: Path, info: RunInfo, *, flush_period_s: float = RRD_FLUSH_PERIOD_S) -> None:
-        self.path = Path(path)
-        self.info = info
-        self._buffer = SampleBuffer(info, flush_period_s)
+        super().__init__(path, info, flush_period_s)
         self._last_status: str | None = None
-        self._samples = 0
         self._batches = 0
-        self._closed = False
         self._recording_id = str(uuid.uuid4())
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=self._recording_id, send_properties=True)
         with _quiet_stderr():  # the SDK warns that a file without footer is slower to seek; close() writes one
@@ -276,7 +167,8 @@ class RerunRecorder:
                 colors=[c for _, _, c in series], names=[n for _, n, _ in series], widths=[1.5] * len(series)
             )
             rec.log(entity, lines, static=True)
-        for entity, colour, n in (("plan/position", _BLUE, info.n_max + 1), ("plan/current", _GREEN, info.n_max)):
+        for entity, n in zip(PLAN_ENTITIES, (info.n_max + 1, info.n_max), strict=True):
+            colour = PLAN_COLOURS[entity]
             # Static abscissa, colour and width only: static values would hide the plans of every step.
             # (The SDK's BarChart wants values, so they are built and left out.)
             chart = rr.BarChart(np.zeros(n), abscissa=np.arange(n) * info.dt, color=colour, widths=[0.8 * info.dt])
@@ -286,16 +178,7 @@ class RerunRecorder:
             rec.log(entity, batches, static=True)
         rec.flush()
 
-    def sample(self, t: float, s: Signals) -> None:
-        if self._closed:
-            raise RecorderError(f"RerunRecorder({self.path}): sample after close")
-        if self._buffer.append(t, s):
-            self._write(self._buffer.take())
-
-    def _write(self, batch: Batch | None) -> None:
-        if batch is None:
-            return
-        self._samples += len(batch)
+    def _write(self, batch: Batch) -> None:
         self._batches += 1
         time = pa.array(batch.time_ns.astype("timedelta64[ns]"))
         columns = (
@@ -323,24 +206,22 @@ class RerunRecorder:
                 columns=rr.TextLog.columns(text=[batch.status[i] for i in changed]),
             )
 
-    def close(self, summary: dict | None = None, error: str | None = None) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        try:
-            self._write(self._buffer.take())
-            document = {"summary": json_safe(summary), "error": error, "samples": self._samples}
-            self._rec.log(
-                "run/summary", rr.TextDocument(json.dumps(document, indent=2), media_type="text/plain"), static=True
-            )
-            if error is not None:
-                last = self._buffer.last_t if self._samples else 0.0
-                self._rec.set_time(TIMELINE, duration=np.timedelta64(int(round(last * 1e9)), "ns"))
-                self._rec.log("run/events", rr.TextLog(f"run failed: {error}", level=rr.TextLogLevel.ERROR))
-        finally:
-            self._rec.flush()
-            self._rec.disconnect()
-        _write_indexed(self.path, self._recording_id)
+    def _write_end(self, summary: dict[str, Any] | None, error: str | None) -> None:
+        document = {"summary": json_safe(summary), "error": error, "samples": self._samples}
+        self._rec.log(
+            "run/summary", rr.TextDocument(json.dumps(document, indent=2), media_type="text/plain"), static=True
+        )
+        if error is not None:
+            last = self._buffer.last_t if self._samples else 0.0
+            self._rec.set_time(TIMELINE, duration=np.timedelta64(int(round(last * 1e9)), "ns"))
+            self._rec.log("run/events", rr.TextLog(f"run failed: {error}", level=rr.TextLogLevel.ERROR))
+
+    def _release(self) -> None:
+        self._rec.flush()
+        self._rec.disconnect()
+
+    def _complete(self) -> None:
+        write_indexed(self.path, self._recording_id)
 
 
 @contextlib.contextmanager
@@ -358,104 +239,3 @@ def _quiet_stderr() -> Iterator[None]:
         os.dup2(saved, 2)
         os.close(saved)
         os.close(null)
-
-
-# The SDK's compaction limits for the viewer (rerun.chunk.OptimizationProfile.LIVE): merged chunks
-# of an entity stay below both.
-_MERGE_MAX_ROWS = 4096
-_MERGE_MAX_BYTES = 384 * 1024
-# Chunks sent between two flushes of the rewriting stream: bounds what waits in its queue.
-_MERGE_FLUSH_EVERY = 256
-
-
-class _ChunkMerger:
-    """Sends chunks to `rec`, those of one entity and schema on `TIMELINE` alone concatenated in time
-    order up to `_MERGE_MAX_ROWS` rows and about `_MERGE_MAX_BYTES`; other chunks (static ones, those
-    on other timelines too or not sorted in time) are sent as they are."""
-
-    def __init__(self, rec: rr.RecordingStream) -> None:
-        self._rec = rec
-        self._groups: dict[str, _Group] = {}
-        self._sent = 0
-
-    def add(self, chunk: Chunk) -> None:
-        if chunk.is_static or chunk.timeline_names != [TIMELINE]:
-            self._send(chunk)
-            return
-        batch = chunk.to_record_batch()
-        time_field = batch.schema.field(TIMELINE)
-        if batch.num_rows == 0 or (time_field.metadata or {}).get(b"rerun:is_sorted") != b"true":
-            self._send(chunk)
-            return
-        times = batch.column(TIMELINE).view(pa.int64()).to_numpy()
-        entity = chunk.entity_path
-        group = self._groups.get(entity)
-        if group is not None and not group.takes(batch, int(times[0])):
-            self._emit(entity)
-            group = None
-        if group is None:
-            self._groups[entity] = _Group(batch, int(times[-1]))
-        else:
-            group.append(batch, int(times[-1]))
-
-    def _emit(self, entity: str) -> None:
-        batches = self._groups.pop(entity).batches
-        (chunk,) = Chunk.from_record_batch(batches[0] if len(batches) == 1 else pa.concat_batches(batches))
-        self._send(chunk)
-
-    def _send(self, chunk: Chunk) -> None:
-        self._rec.send_chunks(chunk)
-        self._sent += 1
-        if self._sent % _MERGE_FLUSH_EVERY == 0:
-            self._rec.flush()
-
-    def finish(self) -> None:
-        """Send what is still merging."""
-        for entity in list(self._groups):
-            self._emit(entity)
-
-
-class _Group:
-    """The record batches of one entity being merged: all of the first one's schema and chunk id
-    (its row ids are kept; the chunk itself is not written), in time order."""
-
-    def __init__(self, first: pa.RecordBatch, last_time: int) -> None:
-        self.batches = [first]
-        self.rows = first.num_rows
-        self.max_rows = max(1, min(_MERGE_MAX_ROWS, _MERGE_MAX_BYTES * first.num_rows // max(1, first.nbytes)))
-        self.last_time = last_time
-
-    def takes(self, batch: pa.RecordBatch, first_time: int) -> bool:
-        return (
-            first_time >= self.last_time
-            and self.rows + batch.num_rows <= self.max_rows
-            and batch.schema.equals(self.batches[0].schema, check_metadata=False)
-        )
-
-    def append(self, batch: pa.RecordBatch, last_time: int) -> None:
-        self.batches.append(batch.replace_schema_metadata(self.batches[0].schema.metadata))
-        self.rows += batch.num_rows
-        self.last_time = last_time
-
-
-def _write_indexed(path: Path, recording_id: str) -> None:
-    """Write the footer-less recording `path` again, with the RRD footer and merged chunks
-    (`_ChunkMerger`), and the default blueprint; the new file replaces `path` once complete, so a
-    failure leaves the readable file without footer."""
-    partial = path.with_name(f".{path.name}.indexing")
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
-    try:
-        rec.save(partial, default_blueprint=default_blueprint())
-        merger = _ChunkMerger(rec)
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="RRD file has no footer")
-            for chunk in RrdReader(path).stream():
-                merger.add(chunk)
-        merger.finish()
-        rec.flush()
-        rec.disconnect()
-        os.replace(partial, path)
-    except BaseException:
-        rec.disconnect()
-        partial.unlink(missing_ok=True)
-        raise
