@@ -1,6 +1,11 @@
 """Fixtures for the plant FMU tests: each plant's two FMUs built once per session with the package's
-build function (`fmus`, `unzipped`, `descriptions`, `sim` for the linear motor; the same with an
-`axis_` prefix for the flexible axis).
+build function.
+
+- `plant_files(plant)`: the plant's FMUs, unzipped folders and model descriptions, by FMI version
+  (built on first use);
+- `open_sim(plant, version, initialise=True, **parameters)`: a Sim of the plant, freed after the test;
+  `sim` and `axis_sim` are the same for the linear motor and the flexible axis;
+- `sanitizer`: the compiler command for the AddressSanitizer builds.
 
 The tests import `models.build` and `models.errors` rather than names from `models` itself: under
 plain `pytest` with an editable install, the folder tests/models can shadow the package `models`
@@ -9,37 +14,57 @@ as a namespace package (pytest puts tests/ first on sys.path), while its submodu
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any
 
-import flexible_axis_harness
-import linear_motor_harness
 import pytest
 from fmpy import extract, read_model_description
 from fmu_harness import VERSIONS
+from plants import HARNESSES
 from sanitizer_harness import sanitizer_compiler
 
 from models.build import build_fmu
 
 
-def _build(plant: str, tmp_path_factory) -> dict[int, Path]:
-    out = tmp_path_factory.mktemp(f"{plant}_fmus")
-    return {version: build_fmu(plant, version, out) for version in VERSIONS}
+@dataclass(frozen=True)
+class PlantFiles:
+    """One plant's FMUs, by FMI version: the archives, their unzipped folders, their descriptions."""
+
+    fmus: dict[int, Path]
+    unzipped: dict[int, Path]
+    descriptions: dict[int, Any]
 
 
-def _unzip(fmus: dict[int, Path], tmp_path_factory) -> dict[int, Path]:
-    return {v: Path(extract(str(path), str(tmp_path_factory.mktemp(f"{path.stem}_")))) for v, path in fmus.items()}
+@pytest.fixture(scope="session")
+def plant_files(tmp_path_factory) -> Callable[[str], PlantFiles]:
+    """plant_files(plant) -> PlantFiles, built into a temporary folder with models.build_fmu on first use."""
+    built: dict[str, PlantFiles] = {}
+
+    def files(plant: str) -> PlantFiles:
+        if plant not in built:
+            out = tmp_path_factory.mktemp(f"{plant}_fmus")
+            fmus = {version: build_fmu(plant, version, out) for version in VERSIONS}
+            unzipped = {
+                v: Path(extract(str(path), str(tmp_path_factory.mktemp(f"{path.stem}_")))) for v, path in fmus.items()
+            }
+            descriptions = {v: read_model_description(str(path)) for v, path in fmus.items()}
+            built[plant] = PlantFiles(fmus, unzipped, descriptions)
+        return built[plant]
+
+    return files
 
 
-def _describe(fmus: dict[int, Path]) -> dict:
-    return {v: read_model_description(str(path)) for v, path in fmus.items()}
-
-
-def _sims(make, unzipped, descriptions):
-    """Factory: open(version, initialise=True, **parameters) -> a Sim; all are freed afterwards."""
+@pytest.fixture
+def open_sim(plant_files) -> Iterator[Callable[..., Any]]:
+    """Factory: open_sim(plant, version, initialise=True, **parameters) -> a Sim; all are freed afterwards."""
     opened = []
 
-    def open_sim(version: int, initialise: bool = True, **parameters):
-        s = make(unzipped[version], descriptions[version], version)
+    def open_one(plant: str, version: int, initialise: bool = True, **parameters):
+        files = plant_files(plant)
+        s = HARNESSES[plant].Sim(files.unzipped[version], files.descriptions[version], version)
         opened.append(s)
         for name, value in parameters.items():
             s.set(name, value)
@@ -47,57 +72,21 @@ def _sims(make, unzipped, descriptions):
             s.initialise()
         return s
 
-    return open_sim, opened
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory) -> dict[int, Path]:
-    """Both linear-motor FMUs, built once into a temporary folder with models.build_fmu."""
-    return _build("linear_motor", tmp_path_factory)
-
-
-@pytest.fixture(scope="session")
-def unzipped(fmus, tmp_path_factory) -> dict[int, Path]:
-    return _unzip(fmus, tmp_path_factory)
-
-
-@pytest.fixture(scope="session")
-def descriptions(fmus):
-    return _describe(fmus)
+    yield open_one
+    for s in opened:
+        s.free()
 
 
 @pytest.fixture
-def sim(unzipped, descriptions):
+def sim(open_sim):
     """Factory: sim(version, initialise=True, **parameters) -> a linear-motor Sim."""
-    open_sim, opened = _sims(linear_motor_harness.Sim, unzipped, descriptions)
-    yield open_sim
-    for s in opened:
-        s.free()
-
-
-@pytest.fixture(scope="session")
-def axis_fmus(tmp_path_factory) -> dict[int, Path]:
-    """Both flexible-axis FMUs, built once into a temporary folder with models.build_fmu."""
-    return _build("flexible_axis", tmp_path_factory)
-
-
-@pytest.fixture(scope="session")
-def axis_unzipped(axis_fmus, tmp_path_factory) -> dict[int, Path]:
-    return _unzip(axis_fmus, tmp_path_factory)
-
-
-@pytest.fixture(scope="session")
-def axis_descriptions(axis_fmus):
-    return _describe(axis_fmus)
+    return partial(open_sim, "linear_motor")
 
 
 @pytest.fixture
-def axis_sim(axis_unzipped, axis_descriptions):
+def axis_sim(open_sim):
     """Factory: axis_sim(version, initialise=True, **parameters) -> a flexible-axis Sim."""
-    open_sim, opened = _sims(flexible_axis_harness.Sim, axis_unzipped, axis_descriptions)
-    yield open_sim
-    for s in opened:
-        s.free()
+    return partial(open_sim, "flexible_axis")
 
 
 @pytest.fixture(scope="session")

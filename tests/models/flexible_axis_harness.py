@@ -11,10 +11,24 @@ from fmu_harness import VERSIONS
 from fmu_harness import Sim as _Sim
 from scipy.linalg import expm
 
-__all__ = ["DEFAULTS", "INPUT", "OUTPUTS", "VERSIONS", "Sim", "motion_input", "state_matrices", "zoh"]
+__all__ = [
+    "DEFAULTS",
+    "FRICTION",
+    "INPUT",
+    "LEAST_TRAVEL",
+    "OUTPUTS",
+    "POSITIONS",
+    "VERSIONS",
+    "Sim",
+    "motion_input",
+    "state_matrices",
+    "states",
+    "zoh",
+]
 
 INPUT = "motor_current"
 OUTPUTS = ("load_position", "load_velocity", "motor_position", "motor_velocity", "friction_current", "stuck")
+FRICTION = "friction"  # the parameter that selects the friction model
 Sim = partial(_Sim, input_name=INPUT, outputs=OUTPUTS)
 """A flexible-axis FMU instance: Sim(unzip_dir, description, version)."""
 
@@ -30,6 +44,13 @@ DEFAULTS = dict(
     static_current=0.2,
 )
 """The documented default parameters (README.md), which the model descriptions must carry."""
+POSITIONS = (0, 2)  # the positions among `states`
+LEAST_TRAVEL = 0.1  # m that the exact-solution tests' input moves the load at least
+
+
+def states(s) -> np.ndarray:
+    """(motor_position, motor_velocity, load_position, load_velocity), the order of state_matrices."""
+    return np.array([s.get("motor_position"), s.get("motor_velocity"), s.get("load_position"), s.get("load_velocity")])
 
 
 def state_matrices(p: dict = DEFAULTS) -> tuple[np.ndarray, np.ndarray]:

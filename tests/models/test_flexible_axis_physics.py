@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from flexible_axis_harness import DEFAULTS, VERSIONS, motion_input, state_matrices, zoh
+from flexible_axis_harness import DEFAULTS, VERSIONS, motion_input, state_matrices, states, zoh
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
@@ -24,67 +24,9 @@ REAL_POLE = -6.21615402123  # 1/s, the rigid-body velocity mode; the other real 
 STATIC = DEFAULTS["static_current"]
 
 
-def states(s) -> np.ndarray:
-    """(motor_position, motor_velocity, load_position, load_velocity), the order of state_matrices."""
-    return np.array([s.get("motor_position"), s.get("motor_velocity"), s.get("load_position"), s.get("load_velocity")])
-
-
-def current(t: float) -> float:
-    """A test input that changes at every step: a sine with an offset and a sign change."""
-    return 0.4 + 1.5 * math.sin(2 * math.pi * 1.3 * t)
-
-
 def resonance(poles: np.ndarray) -> tuple[float, float, float]:
     pair = poles[np.argmax(poles.imag)]
     return abs(pair) / (2 * math.pi), -pair.real / abs(pair), pair.imag / (2 * math.pi)
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("h", [0.01, 0.001, 0.0033])
-def test_friction_off_matches_exact_zoh_to_1e_9_m_over_1_s(axis_sim, version, h):
-    s = axis_sim(version, friction="off")
-    n_full = int(math.floor(1.0 / h + 1e-9))
-    steps = [h] * n_full
-    if 1.0 - n_full * h > 1e-12:
-        steps.append(1.0 - n_full * h)  # 3.3 ms: 303 steps then one of 0.1 ms, ending exactly at 1 s
-    x = np.zeros(4)
-    worst_position = worst_velocity = 0.0
-    t = 0.0
-    for step in steps:
-        u = current(t)
-        s.set("motor_current", u)
-        s.step(step)
-        ad, bd = zoh(step)
-        x = ad @ x + bd * u
-        t += step
-        error = np.abs(states(s) - x)
-        worst_position = max(worst_position, error[0], error[2])
-        worst_velocity = max(worst_velocity, error[1], error[3])
-    assert s.get("time") == pytest.approx(1.0, abs=1e-12)
-    assert abs(x[2]) > 0.1, "the test input must move the load"
-    assert worst_position < 1e-9, f"max |x - x_zoh| = {worst_position:.3e} m"
-    assert worst_velocity < 1e-9, f"max |v - v_zoh| = {worst_velocity:.3e} m/s"
-    print(
-        f"FMI {version}, h = {h}: max |x - x_zoh| = {worst_position:.2e} m, max |v - v_zoh| = {worst_velocity:.2e} m/s"
-    )
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-def test_steps_shorter_than_and_not_multiples_of_the_internal_step_end_exactly(axis_sim, version):
-    s = axis_sim(version, friction="off", internal_step=1e-4)
-    x = np.zeros(4)
-    t = 0.0
-    worst = 0.0
-    for k, step in enumerate([3.7e-5, 2.5e-4, 1.23e-4, 1e-4, 7e-6, 0.01, 0.00333] * 5):
-        u = 2.0 if k % 3 else -1.0
-        s.set("motor_current", u)
-        s.step(step)
-        t += step
-        ad, bd = zoh(step)
-        x = ad @ x + bd * u
-        assert s.get("time") == t  # the FMU advances exactly by each requested step
-        worst = max(worst, np.max(np.abs(states(s)[[0, 2]] - x[[0, 2]])))
-    assert worst < 1e-12, f"max |x - x_zoh| = {worst:.3e} m"
 
 
 def test_documented_poles_are_the_eigenvalues_of_the_default_model():
@@ -235,24 +177,25 @@ class Reference:
         e = expm(self.m * t)
         return e[:4, :4] @ x + e[:4, 4] * acceleration
 
+    def gauge(self, t, x, i, held, direction, acceleration):
+        """At t after x: crosses zero at the next event, the breakaway when held, the stop when sliding."""
+        y = self.flow(x, held, acceleration, t)
+        return abs(self.net(y, i)) - self.p["static_current"] if held else -direction * y[1]
+
     def step(self, x, i, h):
         left = h
+        fs = self.p["static_current"]
         for _ in range(50):
             held, direction, d = self.regime(x, i)
             a = self.p["force_constant"] * (i + d) / self.p["motor_mass"]
-            fs = self.p["static_current"]
-            gauge = (lambda y: abs(self.net(y, i)) - fs) if held else (lambda y: -direction * y[1])
+            event = (x, i, held, direction, a)
             ts = np.linspace(0.0, left, self.grid + 1)
-            values = [gauge(self.flow(x, held, a, t)) for t in ts[1:]]
+            values = [self.gauge(t, *event) for t in ts[1:]]
             first = next((j for j, g in enumerate(values) if (g > 0 if held else g >= 0)), None)
             if first is None:
                 return self.flow(x, held, a, left)
             lo, hi = ts[first], ts[first + 1]
-            t = (
-                hi
-                if values[first] == 0
-                else brentq(lambda t: gauge(self.flow(x, held, a, t)), lo, hi, xtol=1e-20, rtol=8.9e-16)
-            )
+            t = hi if values[first] == 0 else brentq(self.gauge, lo, hi, args=event, xtol=1e-20, rtol=8.9e-16)
             y = self.flow(x, held, a, t)
             while held and not abs(self.net(y, i)) > fs and t < hi:
                 t = np.nextafter(t, hi)  # brentq may stop a rounding short of the breakaway

@@ -6,72 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from linear_motor_harness import VERSIONS, table_cogging
-from scipy.linalg import expm
+from linear_motor_harness import DAMPING, KF, MASS, VERSIONS, table_cogging
 from scipy.optimize import brentq
 
-MASS, DAMPING, KF = 5.0, 92.5, 20.93
 COULOMB, STATIC = 0.30, 0.30
-
-
-def zoh(h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of m x'' = Kf u - b x' over h."""
-    a = np.array([[0.0, 1.0], [0.0, -DAMPING / MASS]])
-    b = np.array([[0.0], [KF / MASS]])
-    block = expm(np.block([[a, b], [np.zeros((1, 3))]]) * h)
-    return block[:2, :2], block[:2, 2]
-
-
-def current(t: float) -> float:
-    """A test input that changes at every step: a sine with an offset and a sign change."""
-    return 0.4 + 1.5 * math.sin(2 * math.pi * 1.3 * t)
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("h", [0.01, 0.001, 0.0033])
-def test_friction_off_matches_exact_zoh_to_1e_9_m_over_1_s(sim, version, h):
-    s = sim(version, friction_model="off")
-    n_full = int(math.floor(1.0 / h + 1e-9))
-    steps = [h] * n_full
-    rest = 1.0 - n_full * h
-    if rest > 1e-12:
-        steps.append(rest)  # 3.3 ms: 303 steps then one of 0.1 ms, ending exactly at 1 s
-    state = np.zeros(2)
-    worst_x = worst_v = 0.0
-    t = 0.0
-    for step in steps:
-        u = current(t)
-        s.set("u", u)
-        s.step(step)
-        ad, bd = zoh(step)
-        state = ad @ state + bd * u
-        t += step
-        worst_x = max(worst_x, abs(s.get("position") - state[0]))
-        worst_v = max(worst_v, abs(s.get("velocity") - state[1]))
-    assert s.get("time") == pytest.approx(1.0, abs=1e-12)
-    assert abs(state[0]) > 0.01, "the test input must move the carriage"
-    assert worst_x < 1e-9, f"max |x - x_zoh| = {worst_x:.3e} m"
-    assert worst_v < 1e-9, f"max |v - v_zoh| = {worst_v:.3e} m/s"
-    print(f"FMI {version}, h = {h}: max |x - x_zoh| = {worst_x:.2e} m, max |v - v_zoh| = {worst_v:.2e} m/s")
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-def test_steps_shorter_than_and_not_multiples_of_the_internal_step_end_exactly(sim, version):
-    s = sim(version, friction_model="off", internal_step=1e-4)
-    steps = [3.7e-5, 2.5e-4, 1.23e-4, 1e-4, 7e-6, 0.01, 0.00333] * 5
-    state = np.zeros(2)
-    t = 0.0
-    worst = 0.0
-    for k, step in enumerate(steps):
-        u = 2.0 if k % 3 else -1.0
-        s.set("u", u)
-        s.step(step)
-        t += step
-        ad, bd = zoh(step)
-        state = ad @ state + bd * u
-        assert s.get("time") == t  # the FMU advances exactly by each requested step
-        worst = max(worst, abs(s.get("position") - state[0]))
-    assert worst < 1e-12, f"max |x - x_zoh| = {worst:.3e} m"
 
 
 @pytest.mark.parametrize("version", VERSIONS)

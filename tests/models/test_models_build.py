@@ -22,7 +22,8 @@ from models.errors import BuildError
 PACKAGE = Path(build.__file__).resolve().parent
 
 
-def test_archives_carry_binaries_descriptions_and_sources(fmus):
+def test_archives_carry_binaries_descriptions_and_sources(plant_files):
+    fmus = plant_files("linear_motor").fmus
     names2 = set(zipfile.ZipFile(fmus[2]).namelist())
     names3 = set(zipfile.ZipFile(fmus[3]).namelist())
     assert fmus[2].name == "linear_motor.fmu" and fmus[3].name == "linear_motor_fmi3.fmu"
@@ -53,7 +54,8 @@ def test_archives_carry_binaries_descriptions_and_sources(fmus):
         assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c", glue]
 
 
-def test_generated_cogging_header_holds_the_csv_values_exactly(unzipped):
+def test_generated_cogging_header_holds_the_csv_values_exactly(plant_files):
+    unzipped = plant_files("linear_motor").unzipped
     header = (unzipped[2] / "sources" / "cogging_table.h").read_text()
     csv = [
         line.split(",")
@@ -67,7 +69,8 @@ def test_generated_cogging_header_holds_the_csv_values_exactly(unzipped):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_sources_rebuild_into_an_fmu_that_gives_the_same_results(unzipped, tmp_path, version):
+def test_sources_rebuild_into_an_fmu_that_gives_the_same_results(plant_files, tmp_path, version):
+    unzipped = plant_files("linear_motor").unzipped
     """Another tool can rebuild the FMU from sources/ alone (buildDescription.xml / SourceFiles)."""
     copy = tmp_path / "fmu"
     shutil.copytree(unzipped[version], copy)
