@@ -78,34 +78,15 @@ static int init(Handle c) {
 static int step(Handle c, double t, double h) { return fmi2DoStep(c, t, h, fmi2True); }
 static int reset(Handle c) { return fmi2Reset(c); }
 static void destroy(Handle c) { fmi2FreeInstance(c); }
-static int state_roundtrip(Handle c) {
-    fmi2FMUstate state = NULL, copy = NULL;
-    size_t size = 0;
-    int s = fmi2GetFMUstate(c, &state);
-    if (!s) s = fmi2SerializedFMUstateSize(c, state, &size);
-    fmi2Byte *bytes = malloc(size);
-    if (!s) s = fmi2SerializeFMUstate(c, state, bytes, size);
-    if (!s) s = fmi2DeSerializeFMUstate(c, bytes, size, &copy);
-    if (!s) s = fmi2SetFMUstate(c, copy);
-    if (!s) s = fmi2GetFMUstate(c, &state); /* overwrite an existing state */
-    free(bytes);
-    fmi2FreeFMUstate(c, &state);
-    fmi2FreeFMUstate(c, &copy);
-    return s;
-}
-static int bad_state(Handle c, size_t size) {
-    fmi2FMUstate state = NULL;
-    fmi2Byte *bytes = calloc(size ? size : 1, 1);
-    const int s = fmi2DeSerializeFMUstate(c, bytes, size, &state);
-    free(bytes);
-    fmi2FreeFMUstate(c, &state);
-    return s;
-}
-static size_t state_size(Handle c) {
-    size_t size = 0;
-    fmi2SerializedFMUstateSize(c, NULL, &size);
-    return size;
-}
+/* the FMU-state calls, under one name for both versions (used by the helpers after #endif) */
+typedef fmi2FMUstate State;
+typedef fmi2Byte Byte;
+#define GET_STATE fmi2GetFMUstate
+#define SET_STATE fmi2SetFMUstate
+#define FREE_STATE fmi2FreeFMUstate
+#define STATE_SIZE fmi2SerializedFMUstateSize
+#define SERIALIZE fmi2SerializeFMUstate
+#define DESERIALIZE fmi2DeSerializeFMUstate
 #else
 static void log_message(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env; (void)status; (void)category;
@@ -139,73 +120,103 @@ static int step(Handle c, double t, double h) {
 }
 static int reset(Handle c) { return fmi3Reset(c); }
 static void destroy(Handle c) { fmi3FreeInstance(c); }
-static int state_roundtrip(Handle c) {
-    fmi3FMUState state = NULL, copy = NULL;
-    size_t size = 0;
-    int s = fmi3GetFMUState(c, &state);
-    if (!s) s = fmi3SerializedFMUStateSize(c, state, &size);
-    fmi3Byte *bytes = malloc(size);
-    if (!s) s = fmi3SerializeFMUState(c, state, bytes, size);
-    if (!s) s = fmi3DeserializeFMUState(c, bytes, size, &copy);
-    if (!s) s = fmi3SetFMUState(c, copy);
-    if (!s) s = fmi3GetFMUState(c, &state);
-    free(bytes);
-    fmi3FreeFMUState(c, &state);
-    fmi3FreeFMUState(c, &copy);
-    return s;
-}
-static int bad_state(Handle c, size_t size) {
-    fmi3FMUState state = NULL;
-    fmi3Byte *bytes = calloc(size ? size : 1, 1);
-    const int s = fmi3DeserializeFMUState(c, bytes, size, &state);
-    free(bytes);
-    fmi3FreeFMUState(c, &state);
-    return s;
-}
-static size_t state_size(Handle c) {
-    size_t size = 0;
-    fmi3SerializedFMUStateSize(c, NULL, &size);
-    return size;
-}
+typedef fmi3FMUState State;
+typedef fmi3Byte Byte;
+#define GET_STATE fmi3GetFMUState
+#define SET_STATE fmi3SetFMUState
+#define FREE_STATE fmi3FreeFMUState
+#define STATE_SIZE fmi3SerializedFMUStateSize
+#define SERIALIZE fmi3SerializeFMUState
+#define DESERIALIZE fmi3DeserializeFMUState
 #endif
 
-int main(int argc, char **argv) {
-    const int cycles = argc > 1 ? atoi(argv[1]) : 1000;
-    const int input = index_of(CAUSALITY_INPUT, TYPE_REAL), model = index_of(CAUSALITY_PARAMETER, TYPE_INTEGER);
-    const int output = index_of(CAUSALITY_OUTPUT, TYPE_REAL);
-    if (input < 0 || model < 0 || output < 0) {
-        fprintf(stderr, "expected a Real input, an Integer/Enumeration parameter and a Real output\n");
-        return 2;
-    }
-    const unsigned int u = MODEL_VARIABLES[input].vr, friction = MODEL_VARIABLES[model].vr;
-    const int models = (int)MODEL_VARIABLES[model].max + 1;
-    const unsigned int x0 = vr_of("initial_position"), step_vr = vr_of("internal_step");
-    double sum = 0.0;
-    char what[160];
+/* get, serialise, deserialise and set a state, then overwrite an existing state */
+static int state_roundtrip(Handle c) {
+    State state = NULL, copy = NULL;
+    size_t size = 0;
+    int s = GET_STATE(c, &state);
+    if (!s) s = STATE_SIZE(c, state, &size);
+    Byte *bytes = malloc(size);
+    if (!s) s = SERIALIZE(c, state, bytes, size);
+    if (!s) s = DESERIALIZE(c, bytes, size, &copy);
+    if (!s) s = SET_STATE(c, copy);
+    if (!s) s = GET_STATE(c, &state); /* overwrite an existing state */
+    free(bytes);
+    FREE_STATE(c, &state);
+    FREE_STATE(c, &copy);
+    return s;
+}
 
+/* deserialise `size` zero bytes */
+static int bad_state(Handle c, size_t size) {
+    State state = NULL;
+    Byte *bytes = calloc(size ? size : 1, 1);
+    const int s = DESERIALIZE(c, bytes, size, &state);
+    free(bytes);
+    FREE_STATE(c, &state);
+    return s;
+}
+
+static size_t state_size(Handle c) {
+    size_t size = 0;
+    STATE_SIZE(c, NULL, &size);
+    return size;
+}
+
+/* The variables the driver uses: the Real input, the Integer/Enumeration model parameter (and how many
+ * values it has), a Real output, initial_position and internal_step. */
+typedef struct {
+    int input, model, output;
+    unsigned int u, friction, x0, internal_step;
+    int models;
+} Plant;
+
+static int find_plant(Plant *p) {
+    p->input = index_of(CAUSALITY_INPUT, TYPE_REAL);
+    p->model = index_of(CAUSALITY_PARAMETER, TYPE_INTEGER);
+    p->output = index_of(CAUSALITY_OUTPUT, TYPE_REAL);
+    if (p->input < 0 || p->model < 0 || p->output < 0) return 0;
+    p->u = MODEL_VARIABLES[p->input].vr;
+    p->friction = MODEL_VARIABLES[p->model].vr;
+    p->models = (int)MODEL_VARIABLES[p->model].max + 1;
+    p->x0 = vr_of("initial_position");
+    p->internal_step = vr_of("internal_step");
+    return 1;
+}
+
+/* Read every output; their sum (Boolean outputs count 0). */
+static double read_outputs(Handle c) {
+    double sum = 0.0;
+    for (size_t j = 0; j < MODEL_VARIABLE_COUNT; j++) {
+        const ModelVariable *v = &MODEL_VARIABLES[j];
+        if (v->causality != CAUSALITY_OUTPUT) continue;
+        double value = 0.0;
+        int flag = 0;
+        if (v->type == TYPE_REAL) EXPECT(get_real(c, v->vr, &value) == 0, "get a Real output");
+        else EXPECT(get_bool(c, v->vr, &flag) == 0, "get a Boolean output");
+        sum += value;
+    }
+    return sum;
+}
+
+/* Many instantiate/step/state/reset/free cycles over every model; the checksum of the outputs. */
+static double run_cycles(const Plant *p, int cycles) {
+    double sum = 0.0;
     for (int i = 0; i < cycles; i++) {
         Handle c = make(MODEL_TOKEN);
         EXPECT(c != NULL, "instantiate");
         if (!c) continue;
-        EXPECT(set_int(c, friction, i % models) == 0, "set the model parameter");
-        EXPECT(set_real(c, x0, 0.001 * i) == 0, "set initial_position");
-        EXPECT(set_real(c, step_vr, i % 2 ? 1e-4 : 3e-4) == 0, "set internal_step");
+        EXPECT(set_int(c, p->friction, i % p->models) == 0, "set the model parameter");
+        EXPECT(set_real(c, p->x0, 0.001 * i) == 0, "set initial_position");
+        EXPECT(set_real(c, p->internal_step, i % 2 ? 1e-4 : 3e-4) == 0, "set internal_step");
         EXPECT(init(c) == 0, "initialise");
         double t = 0.0;
         for (int k = 0; k < 20; k++) {
             const double h = k % 5 == 4 ? 0.00037 : 0.001;
-            EXPECT(set_real(c, u, 1.5 * sin(0.3 * k + i)) == 0, "set the input");
+            EXPECT(set_real(c, p->u, 1.5 * sin(0.3 * k + i)) == 0, "set the input");
             EXPECT(step(c, t, h) == 0, "step");
             t += h;
-            for (size_t j = 0; j < MODEL_VARIABLE_COUNT; j++) {
-                const ModelVariable *v = &MODEL_VARIABLES[j];
-                if (v->causality != CAUSALITY_OUTPUT) continue;
-                double value = 0.0;
-                int flag = 0;
-                if (v->type == TYPE_REAL) EXPECT(get_real(c, v->vr, &value) == 0, "get a Real output");
-                else EXPECT(get_bool(c, v->vr, &flag) == 0, "get a Boolean output");
-                sum += value;
-            }
+            sum += read_outputs(c);
         }
         if (i % 7 == 0) EXPECT(state_roundtrip(c) == 0, "state round trip");
         if (i % 11 == 0) {
@@ -215,10 +226,13 @@ int main(int argc, char **argv) {
         }
         destroy(c);
     }
+    return sum;
+}
 
-    /* every bad value is refused with an error status and a message, and nothing breaks */
-    Handle c = make(MODEL_TOKEN);
-    EXPECT(c != NULL, "instantiate for bad values");
+/* Every value out of the variable's range or not finite is refused. The first fixed parameter with a
+ * positive minimum (-1: none). */
+static int refuse_bad_real_values(Handle c) {
+    char what[160];
     int fixed = -1;
     for (size_t j = 0; j < MODEL_VARIABLE_COUNT; j++) {
         const ModelVariable *v = &MODEL_VARIABLES[j];
@@ -242,13 +256,21 @@ int main(int argc, char **argv) {
             REFUSED(set_real(c, v->vr, v->max + fmax(1.0, fabs(v->max))), what);
         }
     }
+    return fixed;
+}
+
+/* Every bad value and call is refused with an error status and a message, and nothing breaks. */
+static void refuse_bad_calls(const Plant *p) {
+    Handle c = make(MODEL_TOKEN);
+    EXPECT(c != NULL, "instantiate for bad values");
+    int fixed = refuse_bad_real_values(c);
     EXPECT(fixed >= 0, "a fixed parameter with a positive minimum");
-    if (fixed < 0) fixed = input;
-    REFUSED(set_int(c, friction, models), "model parameter above its range");
-    REFUSED(set_int(c, friction, -1), "model parameter below its range");
+    if (fixed < 0) fixed = p->input;
+    REFUSED(set_int(c, p->friction, p->models), "model parameter above its range");
+    REFUSED(set_int(c, p->friction, -1), "model parameter below its range");
     REFUSED(set_int(c, MODEL_VARIABLES[fixed].vr, 1), "a Real parameter set as an integer");
     REFUSED(set_real(c, 99999u, 1.0), "unknown value reference");
-    REFUSED(set_real(c, MODEL_VARIABLES[output].vr, 1.0), "set an output");
+    REFUSED(set_real(c, MODEL_VARIABLES[p->output].vr, 1.0), "set an output");
     REFUSED(step(c, 0.0, 0.01), "step before initialisation");
     EXPECT(init(c) == 0, "initialise for bad values");
     REFUSED(set_real(c, MODEL_VARIABLES[fixed].vr, 2.0 * MODEL_VARIABLES[fixed].start),
@@ -269,9 +291,19 @@ int main(int argc, char **argv) {
     EXPECT(make("{not-this-fmu}") == NULL, "wrong instantiation token");
     EXPECT(messages > before, "message for a wrong token");
     EXPECT(step(NULL, 0.0, 0.01) != 0, "step on NULL");
-    EXPECT(set_real(NULL, u, 1.0) != 0, "set on NULL");
+    EXPECT(set_real(NULL, p->u, 1.0) != 0, "set on NULL");
     destroy(NULL);
+}
 
+int main(int argc, char **argv) {
+    const int cycles = argc > 1 ? atoi(argv[1]) : 1000;
+    Plant plant;
+    if (!find_plant(&plant)) {
+        fprintf(stderr, "expected a Real input, an Integer/Enumeration parameter and a Real output\n");
+        return 2;
+    }
+    const double sum = run_cycles(&plant, cycles);
+    refuse_bad_calls(&plant);
     printf("cycles=%d messages=%d failures=%d checksum=%.6g\n", cycles, messages, failures, sum);
     return failures ? 1 : 0;
 }

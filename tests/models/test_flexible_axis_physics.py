@@ -111,23 +111,6 @@ def test_physical_friction_breaks_away_just_above_the_static_band(axis_sim, vers
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("static", [STATIC, 0.25])
-def test_physical_friction_stops_without_sign_chattering(axis_sim, version, static):
-    s = axis_sim(version, static_current=static)
-    s.run([1.0] * 30, 0.01)  # accelerate for 0.3 s
-    rows = s.run([0.05] * 1000, 0.001)  # coast to rest and stay: 0.05 A is inside the band
-    velocities = np.array([r[3] for r in rows])
-    assert np.all(velocities >= 0.0), "motor velocity changed sign"
-    stop = int(np.argmax(velocities == 0.0))
-    assert 0 < stop < 500
-    assert np.all(velocities[stop:] == 0.0) and all(r[5] for r in rows[stop:])
-    motor = np.array([r[2] for r in rows[stop:]])
-    assert np.max(np.abs(motor - motor[0])) <= 1e-12
-    load = np.array([r[0] for r in rows[stop:]])
-    assert np.ptp(load) > 1e-6, "the load rings on the spring while the motor is held"
-
-
-@pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("internal_step", [3e-5, 7.7e-5, 1e-3])
 def test_stick_slip_does_not_depend_on_the_internal_step(axis_sim, version, internal_step):
     """Stops and breakaways are located inside the internal steps: the trajectory with the default

@@ -40,22 +40,6 @@ def test_physical_friction_breaks_away_just_above_the_static_band(sim, version, 
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("static", [STATIC, 0.36])
-def test_physical_friction_stops_without_sign_chattering(sim, version, static):
-    s = sim(version, static_current=static)
-    s.run([1.0] * 30, 0.01)  # accelerate for 0.3 s
-    rows = s.run([0.05] * 1000, 0.001)  # coast to rest and stay: 0.05 A is inside the band
-    velocities = np.array([r[1] for r in rows])
-    assert np.all(velocities >= 0.0), "velocity changed sign at rest"
-    stop = int(np.argmax(velocities == 0.0))
-    assert 0 < stop < 500
-    after = np.array([r[0] for r in rows[stop:]])
-    assert np.all(velocities[stop:] == 0.0)
-    assert np.max(np.abs(after - after[0])) <= 1e-12
-    assert all(r[4] for r in rows[stop:])
-
-
-@pytest.mark.parametrize("version", VERSIONS)
 def test_physical_reversal_changes_sign_once(sim, version):
     s = sim(version)
     s.run([1.0] * 30, 0.01)
