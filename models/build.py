@@ -175,7 +175,8 @@ def _description(plant: str, fmi_version: int) -> codegen.Description:
     for version, description in descriptions.items():
         if description.fmi_version != version:
             raise BuildError(
-                f"{plant}/modelDescription.fmi{version}.xml: fmiVersion expected {version}.0 but found {description.fmi_version}"
+                f"{plant}/modelDescription.fmi{version}.xml: "
+                f"fmiVersion expected {version}.0 but found {description.fmi_version}"
             )
     first, *others = descriptions.values()
     for other in others:

@@ -13,6 +13,7 @@ import csv
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 
 from models.errors import BuildError
@@ -74,53 +75,60 @@ def read_description(path: Path) -> Description:
     cosim = root.find("CoSimulation")
     if cosim is None or not token:
         raise BuildError(f"{path}: expected a CoSimulation element and a guid/instantiationToken")
-    enum_ranges = _enumeration_ranges(root, fmi_version)
-    variables = []
+    enum_ranges = _enumeration_ranges(root, fmi_version, path)
     model_variables = root.find("ModelVariables")
-    for element in model_variables if model_variables is not None else []:
-        if fmi_version == 2:
-            if element.tag != "ScalarVariable":
-                continue
-            value = element[0]
-            kind, attributes = value.tag, value
-            default_variability = "continuous"
-            table = _TYPES_FMI2
-        else:
-            kind, attributes = element.tag, element
-            default_variability = "continuous" if kind.startswith("Float") else "discrete"
-            table = _TYPES_FMI3
-        if kind not in table:
-            raise BuildError(
-                f"{path}: variable {element.get('name')!r} has type {kind}, expected one of {sorted(table)}"
-            )
-        low, high = -math.inf, math.inf
-        if kind == "Enumeration":
-            low, high = enum_ranges[attributes.get("declaredType")]
-        elif kind == "Boolean":
-            low, high = 0.0, 1.0
-        variables.append(
-            Variable(
-                name=element.get("name"),
-                vr=int(element.get("valueReference")),
-                type=table[kind],
-                causality=element.get("causality", "local"),
-                variability=element.get("variability", default_variability),
-                start=_number(attributes.get("start"), 0.0),
-                min=_number(attributes.get("min"), low),
-                max=_number(attributes.get("max"), high),
-            )
-        )
-    return Description(fmi_version, cosim.get("modelIdentifier"), token, tuple(variables))
+    elements = list(model_variables) if model_variables is not None else []
+    if fmi_version == 2:
+        elements = [element for element in elements if element.tag == "ScalarVariable"]
+    variables = tuple(_variable(element, fmi_version, enum_ranges, path) for element in elements)
+    return Description(fmi_version, _required(cosim, "modelIdentifier", path), token, variables)
 
 
-def _enumeration_ranges(root: ET.Element, fmi_version: int) -> dict[str, tuple[float, float]]:
+def _required(element: ET.Element, attribute: str, path: Path) -> str:
+    value = element.get(attribute)
+    if value is None:
+        raise BuildError(f"{path}: element <{element.tag}> has no attribute {attribute!r}")
+    return value
+
+
+def _variable(
+    element: ET.Element, fmi_version: int, enum_ranges: dict[str, tuple[float, float]], path: Path
+) -> Variable:
+    """One model variable: a ScalarVariable and its type element (FMI 2.0), or a typed element (FMI 3.0)."""
+    if fmi_version == 2:
+        attributes = element[0]
+        kind, default_variability, table = attributes.tag, "continuous", _TYPES_FMI2
+    else:
+        attributes = element
+        kind, table = element.tag, _TYPES_FMI3
+        default_variability = "continuous" if kind.startswith("Float") else "discrete"
+    if kind not in table:
+        raise BuildError(f"{path}: variable {element.get('name')!r} has type {kind}, expected one of {sorted(table)}")
+    low, high = -math.inf, math.inf
+    if kind == "Enumeration":
+        low, high = enum_ranges[_required(attributes, "declaredType", path)]
+    elif kind == "Boolean":
+        low, high = 0.0, 1.0
+    return Variable(
+        name=_required(element, "name", path),
+        vr=int(_required(element, "valueReference", path)),
+        type=table[kind],
+        causality=element.get("causality", "local"),
+        variability=element.get("variability", default_variability),
+        start=_number(attributes.get("start"), 0.0),
+        min=_number(attributes.get("min"), low),
+        max=_number(attributes.get("max"), high),
+    )
+
+
+def _enumeration_ranges(root: ET.Element, fmi_version: int, path: Path) -> dict[str, tuple[float, float]]:
     ranges = {}
     types = root.find("TypeDefinitions")
     for element in types if types is not None else []:
         items = element.findall("Enumeration/Item") if fmi_version == 2 else element.findall("Item")
         if items:
-            values = [float(item.get("value")) for item in items]
-            ranges[element.get("name")] = (min(values), max(values))
+            values = [float(_required(item, "value", path)) for item in items]
+            ranges[_required(element, "name", path)] = (min(values), max(values))
     return ranges
 
 
@@ -130,19 +138,22 @@ def compare_descriptions(first: Description, second: Description) -> None:
         a, b = getattr(first, field), getattr(second, field)
         if a != b:
             raise BuildError(
-                f"model descriptions disagree on {field}: FMI {first.fmi_version} has {a!r}, FMI {second.fmi_version} has {b!r}"
+                f"model descriptions disagree on {field}: "
+                f"FMI {first.fmi_version} has {a!r}, FMI {second.fmi_version} has {b!r}"
             )
     ours = {v.name: v for v in first.variables}
     theirs = {v.name: v for v in second.variables}
     if ours.keys() != theirs.keys():
         raise BuildError(
             f"model descriptions disagree on the variables: only in FMI {first.fmi_version}: "
-            f"{sorted(ours.keys() - theirs.keys())}, only in FMI {second.fmi_version}: {sorted(theirs.keys() - ours.keys())}"
+            f"{sorted(ours.keys() - theirs.keys())}, "
+            f"only in FMI {second.fmi_version}: {sorted(theirs.keys() - ours.keys())}"
         )
     for name, variable in ours.items():
         if variable != theirs[name]:
             raise BuildError(
-                f"model descriptions disagree on variable {name!r}: FMI {first.fmi_version} {variable} vs FMI {second.fmi_version} {theirs[name]}"
+                f"model descriptions disagree on variable {name!r}: "
+                f"FMI {first.fmi_version} {variable} vs FMI {second.fmi_version} {theirs[name]}"
             )
 
 
@@ -157,10 +168,9 @@ def variables_header(description: Description, source: str) -> str:
     rows = []
     for v in description.variables:
         offset = "0" if v.causality == "independent" else f"offsetof(ModelData, {v.name})"
-        rows.append(
-            f'    {{{v.vr}u, "{v.name}", {v.type}, CAUSALITY_{v.causality.upper()}, VARIABILITY_{v.variability.upper()}, '
-            f"{offset}, {_c_double(v.start)}, {_c_double(v.min)}, {_c_double(v.max)}}},"
-        )
+        kinds = f"{v.type}, CAUSALITY_{v.causality.upper()}, VARIABILITY_{v.variability.upper()}"
+        numbers = f"{_c_double(v.start)}, {_c_double(v.min)}, {_c_double(v.max)}"
+        rows.append(f'    {{{v.vr}u, "{v.name}", {kinds}, {offset}, {numbers}}},')
     return "\n".join(
         [
             f"/* Generated by models/codegen.py from {source}: do not edit. */",
@@ -188,12 +198,7 @@ def read_table(path: Path) -> tuple[list[float], list[float]]:
     """
     positions: list[float] = []
     values: list[float] = []
-    try:
-        with path.open(newline="") as handle:
-            rows = [row for row in csv.reader(line for line in handle if not line.lstrip().startswith("#")) if row]
-    except OSError as error:
-        raise BuildError(f"cannot read table {path}: {error}") from None
-    for number, row in enumerate(rows[1:], start=2):
+    for number, row in enumerate(_data_rows(path), start=2):
         try:
             x, y = (float(cell) for cell in row)
         except ValueError:
@@ -202,17 +207,31 @@ def read_table(path: Path) -> tuple[list[float], list[float]]:
             raise BuildError(f"{path}: data row {number} expected finite numbers but found {row}")
         positions.append(x)
         values.append(y)
+    _check_period(path, positions, values)
+    return positions, values
+
+
+def _data_rows(path: Path) -> list[list[str]]:
+    """The rows of a CSV after its header, without '#' comment lines and empty rows."""
+    try:
+        with path.open(newline="") as handle:
+            rows = [row for row in csv.reader(line for line in handle if not line.lstrip().startswith("#")) if row]
+    except OSError as error:
+        raise BuildError(f"cannot read table {path}: {error}") from None
+    return rows[1:]
+
+
+def _check_period(path: Path, positions: list[float], values: list[float]) -> None:
     if len(positions) < 3:
         raise BuildError(f"{path}: expected at least 3 data rows but found {len(positions)}")
     if positions[0] != 0.0:
         raise BuildError(f"{path}: the first position must be 0 but is {positions[0]}")
-    if any(b <= a for a, b in zip(positions, positions[1:])):
+    if any(b <= a for a, b in pairwise(positions)):
         raise BuildError(f"{path}: positions must increase strictly")
     if values[-1] != values[0]:
         raise BuildError(
             f"{path}: the last row closes the period, its value must equal the first ({values[0]}) but is {values[-1]}"
         )
-    return positions, values
 
 
 def table_header(positions: list[float], values: list[float], prefix: str, source: str) -> str:
