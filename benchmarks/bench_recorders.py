@@ -5,24 +5,23 @@ the process CPU time per sample (all threads, with Rerun's encoder and writer th
 included), and the time of close(). The mean is what bounds the real-time factor: the writes happen
 once per batch, so the median is the cost of buffering a sample and p99/max that of writing a batch.
 The close of the Rerun recorder writes its file again with the RRD footer and merged chunks (see
-cosim/recorders/rrd.py). With --memory S, also the growth of the process's resident set per 1000
-simulated seconds while each recorder alone writes S simulated seconds (without logs it is zero;
-it was 7.4 MiB for Rerun while its file sink kept a manifest row per chunk for the footer,
-rerun-io/rerun#12623, and 2.2 MiB for MCAP while its chunk index was kept in memory).
+cosim/recorders/rrd_rewrite.py). With --memory S, also the growth of the process's resident set per
+1000 simulated seconds while each recorder alone writes S simulated seconds (without logs it is zero,
+and it should stay near zero with them: neither recorder keeps anything per chunk in memory).
 
-    /work/venv/bin/python benchmarks/bench_recorders.py [--seconds 60] [--memory 1200] [--out DIR]
+    python benchmarks/bench_recorders.py [--seconds 60] [--memory 1200] [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from process_memory import rss_mib
 
 from cosim.recorders import open_recorders
 from cosim.signals import RunInfo, Signals
@@ -84,11 +83,6 @@ def time_run(kinds: tuple[str, ...], samples: list[Signals], folder: Path) -> tu
         recorder.close(summary={"samples": len(samples)})
     cpu = (time.process_time_ns() - cpu_start) / 1e3 / len(samples)
     return per_sample / 1e3, (clock() - start) / 1e3, cpu
-
-
-def rss_mib() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
 
 
 def memory_growth(kinds: tuple[str, ...], samples: list[Signals], seconds: float, folder: Path) -> float:

@@ -7,25 +7,21 @@ The real-time factor is simulated seconds per wall second of the stepping loop (
 recorders). The aim is >= 100 with both logs on. Memory is the process's resident set size, sampled
 through the run's progress callback; "flat" means it stops growing after the first minutes. A
 thread also samples it every 20 ms, for the peak while the logs are closed after the loop (the .rrd
-is written again with its footer then, see cosim/recorders/rrd.py).
+is written again with its footer then, see cosim/recorders/rrd_rewrite.py).
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
 import statistics
 import tempfile
 import threading
 import time
 from pathlib import Path
 
+from process_memory import rss_mib
+
 from cosim import master, scenario
-
-
-def rss_mib() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
 
 
 def rtf(repeats: int, logs: list[str] | None, out: Path) -> tuple[list[float], list[float]]:
@@ -86,8 +82,9 @@ def hour(out: Path) -> None:
         f"{rss_mib():.1f} MiB after the run"
     )
     for kind in ("rrd", "mcap"):
-        path = Path(result.summary.logs[kind])
-        print(f"  {kind}: {path.stat().st_size / 2**20:.1f} MiB")
+        written = result.summary.logs[kind]
+        size = f"{Path(written).stat().st_size / 2**20:.1f} MiB" if written else "not written"
+        print(f"  {kind}: {size}")
 
 
 def main() -> None:
