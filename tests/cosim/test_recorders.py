@@ -67,6 +67,12 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
     assert {c.entity_path for c in temporal} == {"/" + e for e, _ in PANELS} | {"/" + e for e in PLAN_ENTITIES}
     # Written as three 1 s chunks per entity, merged into one on close (see test_rrd_chunks_...).
     assert len(temporal) == len(PANELS) + len(PLAN_ENTITIES)
+
+
+def test_rrd_series_of_a_panel_are_one_entity_named_statically(run_files):
+    _, rrd, _, _ = run_files
+    chunks = RrdReader(rrd).stream().to_chunks()
+    temporal = [c for c in chunks if not c.is_static and c.entity_path not in ("/solver/status",)]
     for entity, series in PANELS:
         rows = [c.to_record_batch().column("Scalars:scalars") for c in temporal if c.entity_path == "/" + entity]
         assert sum(len(r) for r in rows) == N and all(set(r.value_lengths().to_pylist()) == {len(series)} for r in rows)
@@ -74,9 +80,13 @@ def test_rrd_passes_rerun_rrd_verify_and_stores_the_blueprint(run_files):
         assert [n for b in styles for n in b.column("SeriesLines:names").flatten().to_pylist()] == [
             n for _, n, _ in series
         ]
-    # The plans: one bar chart per step over the time ahead; the static part must hold no values
-    # (static data hides the temporal data of the same component).
-    plan_chunks = [c for c in reader.stream().to_chunks() if c.entity_path == "/plan/position"]
+
+
+def test_rrd_plans_are_bar_charts_whose_static_part_holds_no_values(run_files):
+    # One bar chart per step over the time ahead; the static part must hold no values (static data
+    # hides the temporal data of the same component).
+    _, rrd, _, _ = run_files
+    plan_chunks = [c for c in RrdReader(rrd).stream().to_chunks() if c.entity_path == "/plan/position"]
     static = [c.to_record_batch().schema.names for c in plan_chunks if c.is_static]
     assert static and all("BarChart:abscissa" in names and "BarChart:values" not in names for names in static)
     assert sum(c.num_rows for c in plan_chunks if not c.is_static) == N

@@ -172,14 +172,19 @@ class PaperFlipReference:
         return (*_flow(*self.state_flip, self.f[2], t - self.t_flip), -COULOMB)
 
 
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("hysteresis", [1e-3, 2.5e-4, 0.0])
-def test_paper_direction_flips_exactly_when_the_reverse_travel_reaches_the_hysteresis(sim, version, hysteresis):
+def paper_flip(hysteresis: float) -> tuple[PaperFlipReference, dict]:
+    """The exact reference of a 0.1 s push and reversal from 0.2 m (cogging off), and the FMU's parameters."""
     ref = PaperFlipReference(0.2, 0.1, hysteresis)
     assert ref.t_turn > 0.02 and ref.t_flip - ref.t_a >= ref.t_turn
     params = dict(friction_model="paper", initial_position=0.2, cogging_scale=0.0, direction_hysteresis=hysteresis)
+    return ref, params
 
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("hysteresis", [1e-3, 2.5e-4, 0.0])
+def test_paper_direction_flips_exactly_when_the_reverse_travel_reaches_the_hysteresis(sim, version, hysteresis):
     # 10 ms steps: the flip falls inside an internal step; the trajectory after it is the exact one
+    ref, params = paper_flip(hysteresis)
     s = sim(version, **params)
     worst = 0.0
     coulomb = []
@@ -195,7 +200,12 @@ def test_paper_direction_flips_exactly_when_the_reverse_travel_reaches_the_hyste
     # a flip displaced by dx changes x 0.1 s later by ~ 0.6 A Kf/m dx / |v| 0.1 s ~ 10 dx
     assert worst < 1e-11, f"max deviation from the exact trajectory {worst:.3e}"
 
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("hysteresis", [1e-3, 2.5e-4, 0.0])
+def test_paper_direction_flip_is_located_to_1e_9_m(sim, version, hysteresis):
     # stop 10 ns before and after the flip: the position there is x_ext - hysteresis to well below 1e-9 m
+    ref, params = paper_flip(hysteresis)
     s = sim(version, **params)
     s.set("u", 1.0)
     for _ in range(10):
