@@ -33,7 +33,8 @@ FMI_VERSIONS: tuple[int, ...] = (2, 3)
 _PACKAGE = Path(__file__).resolve().parent
 _SHARED = _PACKAGE / "src"
 _HEADERS = _PACKAGE / "include"
-_SHARED_SOURCES = {2: ("instance.c", "fmi2Functions.c"), 3: ("instance.c", "fmi3Functions.c")}
+_SHARED_SOURCES = {2: ("instance.c", "fmi2Functions.c"), 3: ("instance.c", "fmi3Functions.c", "fmi3Unsupported.c")}
+_SHARED_HEADERS = {2: ("instance.h", "model.h"), 3: ("instance.h", "model.h", "fmi3Instance.h")}
 _CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")
 _COMPILERS = ("cc", "gcc", "clang")
 
@@ -62,7 +63,7 @@ def source_files(plant: str = "linear_motor", fmi_version: int = 2) -> list[Path
         for p in sorted(plant_dir.iterdir())
         if p.suffix in (".c", ".h", ".csv") or p.name.endswith(f".fmi{fmi_version}.xml")
     ]
-    shared = [*_SHARED_SOURCES[fmi_version], "instance.h", "model.h"]
+    shared = [*_SHARED_SOURCES[fmi_version], *_SHARED_HEADERS[fmi_version]]
     files += [_SHARED / name for name in shared] + sorted((_HEADERS / f"fmi{fmi_version}").glob("*.h"))
     return files + [_PACKAGE / "build.py", _PACKAGE / "codegen.py"]
 

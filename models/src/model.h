@@ -1,4 +1,4 @@
-/* The interface between the FMI glue (instance.c, fmi2Functions.c, fmi3Functions.c), written once, and
+/* The interface between the FMI glue (instance.c, fmi2Functions.c, fmi3*.c), written once, and
  * one plant (models/<plant>/plant.h, plant.c): the plant provides its physics, the glue the life cycle and
  * the co-simulation step (the split into internal steps). A plant provides:
  *   - plant.h: the plain-data struct ModelData, one field per model variable, named like the variable

@@ -52,12 +52,8 @@ def test_archive_holds_the_plant_and_the_shared_glue(plant_files, version):
     assert not any(n.endswith(".csv") or "cogging" in n for n in names)  # nothing of the linear motor
     configuration = read_model_description(str(fmu)).buildConfigurations[0]
     assert configuration.modelIdentifier == "flexible_axis"
-    assert configuration.sourceFileSets[0].sourceFiles == [
-        "physics.c",
-        "plant.c",
-        "instance.c",
-        f"fmi{version}Functions.c",
-    ]
+    glue = ["fmi2Functions.c"] if version == 2 else ["fmi3Functions.c", "fmi3Unsupported.c"]
+    assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c", *glue]
 
 
 @pytest.mark.parametrize("version", VERSIONS)

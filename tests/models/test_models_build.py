@@ -42,16 +42,18 @@ def test_archives_carry_binaries_descriptions_and_sources(plant_files):
         | {
             "binaries/x86_64-linux/linear_motor.so",
             "sources/fmi3Functions.c",
+            "sources/fmi3Unsupported.c",
+            "sources/fmi3Instance.h",
             "sources/fmi3Functions.h",
             "sources/buildDescription.xml",
         }
         <= names3
     )
     assert not any("fmi3" in n for n in names2) and not any("fmi2" in n for n in names3)
-    for version, glue in ((2, "fmi2Functions.c"), (3, "fmi3Functions.c")):
+    for version, glue in ((2, ["fmi2Functions.c"]), (3, ["fmi3Functions.c", "fmi3Unsupported.c"])):
         configuration = read_model_description(str(fmus[version])).buildConfigurations[0]
         assert configuration.modelIdentifier == "linear_motor"
-        assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c", glue]
+        assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c", *glue]
 
 
 def test_generated_cogging_header_holds_the_csv_values_exactly(plant_files):
