@@ -1,7 +1,7 @@
 /* One FMU instance, independent of the FMI version: life cycle, variable access with validation,
  * co-simulation step, FMU state and its serialisation, and messages. fmi2Functions.c and
- * fmi3Functions.c (with fmi3Unsupported.c) translate the FMI calls into these functions. Status values equal fmi2Status and
- * fmi3Status (OK 0, Warning 1, Discard 2, Error 3, Fatal 4). */
+ * fmi3Functions.c (with fmi3Unsupported.c) translate the FMI calls into these functions. Status
+ * values equal fmi2Status and fmi3Status (OK 0, Warning 1, Discard 2, Error 3, Fatal 4). */
 #ifndef COSIM_INSTANCE_H
 #define COSIM_INSTANCE_H
 
