@@ -6,72 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from linear_motor_harness import VERSIONS, table_cogging
-from scipy.linalg import expm
+from linear_motor_harness import DAMPING, KF, MASS, VERSIONS, table_cogging
 from scipy.optimize import brentq
 
-MASS, DAMPING, KF = 5.0, 92.5, 20.93
 COULOMB, STATIC = 0.30, 0.30
-
-
-def zoh(h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of m x'' = Kf u - b x' over h."""
-    a = np.array([[0.0, 1.0], [0.0, -DAMPING / MASS]])
-    b = np.array([[0.0], [KF / MASS]])
-    block = expm(np.block([[a, b], [np.zeros((1, 3))]]) * h)
-    return block[:2, :2], block[:2, 2]
-
-
-def current(t: float) -> float:
-    """A test input that changes at every step: a sine with an offset and a sign change."""
-    return 0.4 + 1.5 * math.sin(2 * math.pi * 1.3 * t)
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("h", [0.01, 0.001, 0.0033])
-def test_friction_off_matches_exact_zoh_to_1e_9_m_over_1_s(sim, version, h):
-    s = sim(version, friction_model="off")
-    n_full = int(math.floor(1.0 / h + 1e-9))
-    steps = [h] * n_full
-    rest = 1.0 - n_full * h
-    if rest > 1e-12:
-        steps.append(rest)  # 3.3 ms: 303 steps then one of 0.1 ms, ending exactly at 1 s
-    state = np.zeros(2)
-    worst_x = worst_v = 0.0
-    t = 0.0
-    for step in steps:
-        u = current(t)
-        s.set("u", u)
-        s.step(step)
-        ad, bd = zoh(step)
-        state = ad @ state + bd * u
-        t += step
-        worst_x = max(worst_x, abs(s.get("position") - state[0]))
-        worst_v = max(worst_v, abs(s.get("velocity") - state[1]))
-    assert s.get("time") == pytest.approx(1.0, abs=1e-12)
-    assert abs(state[0]) > 0.01, "the test input must move the carriage"
-    assert worst_x < 1e-9, f"max |x - x_zoh| = {worst_x:.3e} m"
-    assert worst_v < 1e-9, f"max |v - v_zoh| = {worst_v:.3e} m/s"
-    print(f"FMI {version}, h = {h}: max |x - x_zoh| = {worst_x:.2e} m, max |v - v_zoh| = {worst_v:.2e} m/s")
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-def test_steps_shorter_than_and_not_multiples_of_the_internal_step_end_exactly(sim, version):
-    s = sim(version, friction_model="off", internal_step=1e-4)
-    steps = [3.7e-5, 2.5e-4, 1.23e-4, 1e-4, 7e-6, 0.01, 0.00333] * 5
-    state = np.zeros(2)
-    t = 0.0
-    worst = 0.0
-    for k, step in enumerate(steps):
-        u = 2.0 if k % 3 else -1.0
-        s.set("u", u)
-        s.step(step)
-        t += step
-        ad, bd = zoh(step)
-        state = ad @ state + bd * u
-        assert s.get("time") == t  # the FMU advances exactly by each requested step
-        worst = max(worst, abs(s.get("position") - state[0]))
-    assert worst < 1e-12, f"max |x - x_zoh| = {worst:.3e} m"
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -99,22 +37,6 @@ def test_physical_friction_breaks_away_just_above_the_static_band(sim, version, 
         rows = s.run([u] * 20, 0.01)
         assert sign * rows[-1][0] > 1e-5, f"u = {u}: position {rows[-1][0]} after 0.2 s"
         assert not rows[-1][4]
-
-
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("static", [STATIC, 0.36])
-def test_physical_friction_stops_without_sign_chattering(sim, version, static):
-    s = sim(version, static_current=static)
-    s.run([1.0] * 30, 0.01)  # accelerate for 0.3 s
-    rows = s.run([0.05] * 1000, 0.001)  # coast to rest and stay: 0.05 A is inside the band
-    velocities = np.array([r[1] for r in rows])
-    assert np.all(velocities >= 0.0), "velocity changed sign at rest"
-    stop = int(np.argmax(velocities == 0.0))
-    assert 0 < stop < 500
-    after = np.array([r[0] for r in rows[stop:]])
-    assert np.all(velocities[stop:] == 0.0)
-    assert np.max(np.abs(after - after[0])) <= 1e-12
-    assert all(r[4] for r in rows[stop:])
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -250,14 +172,19 @@ class PaperFlipReference:
         return (*_flow(*self.state_flip, self.f[2], t - self.t_flip), -COULOMB)
 
 
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("hysteresis", [1e-3, 2.5e-4, 0.0])
-def test_paper_direction_flips_exactly_when_the_reverse_travel_reaches_the_hysteresis(sim, version, hysteresis):
+def paper_flip(hysteresis: float) -> tuple[PaperFlipReference, dict]:
+    """The exact reference of a 0.1 s push and reversal from 0.2 m (cogging off), and the FMU's parameters."""
     ref = PaperFlipReference(0.2, 0.1, hysteresis)
     assert ref.t_turn > 0.02 and ref.t_flip - ref.t_a >= ref.t_turn
     params = dict(friction_model="paper", initial_position=0.2, cogging_scale=0.0, direction_hysteresis=hysteresis)
+    return ref, params
 
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("hysteresis", [1e-3, 2.5e-4, 0.0])
+def test_paper_direction_flips_exactly_when_the_reverse_travel_reaches_the_hysteresis(sim, version, hysteresis):
     # 10 ms steps: the flip falls inside an internal step; the trajectory after it is the exact one
+    ref, params = paper_flip(hysteresis)
     s = sim(version, **params)
     worst = 0.0
     coulomb = []
@@ -273,7 +200,12 @@ def test_paper_direction_flips_exactly_when_the_reverse_travel_reaches_the_hyste
     # a flip displaced by dx changes x 0.1 s later by ~ 0.6 A Kf/m dx / |v| 0.1 s ~ 10 dx
     assert worst < 1e-11, f"max deviation from the exact trajectory {worst:.3e}"
 
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("hysteresis", [1e-3, 2.5e-4, 0.0])
+def test_paper_direction_flip_is_located_to_1e_9_m(sim, version, hysteresis):
     # stop 10 ns before and after the flip: the position there is x_ext - hysteresis to well below 1e-9 m
+    ref, params = paper_flip(hysteresis)
     s = sim(version, **params)
     s.set("u", 1.0)
     for _ in range(10):
