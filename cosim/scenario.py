@@ -7,13 +7,15 @@ function of it alone. Every error names the key and, where the key came from a f
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from cosim.scenario_overrides import apply_override, merge, overridden_keys
+from cosim.scenario_overrides import apply_override, from_command_line, merge, overridden_keys
+from cosim.scenario_ranges import check_horizon, check_ranges
 from cosim.scenario_schema import (
     BUILTIN_FMU_PREFIX,
     ControllerSpec,
@@ -80,6 +82,7 @@ def load(
     for item in overrides:
         apply_override(data, item)
     keys = overridden_keys(overrides)
+    from_command_line(data, keys)
     if model_file is not None:
         data.setdefault("controller", {})["model"] = {"file": str(Path(model_file).resolve())}
         keys.append("controller.model.file")
@@ -183,35 +186,29 @@ def _tuned(
 
 def _check_model(m: ModelSpec, path: tuple[str, ...], src: Source) -> None:
     """What the matrices' element types do not say: a positive dt, rows of equal length."""
-    if not m.dt > 0:
+    if not 0 < m.dt < float("inf"):
         raise src.error((*path, "dt"), f"expected a positive sample time, found {m.dt}")
     for key in ("A", "B", "C"):
         rows = getattr(m, key)
         if not rows or len({len(row) for row in rows}) != 1 or not rows[0]:
             raise src.error((*path, key), f"expected a matrix (rows of equal length), found {rows}")
+        for i, row in enumerate(rows):
+            for j, value in enumerate(row):
+                if not math.isfinite(value):
+                    raise src.error((*path, key, str(i), str(j)), f"expected a finite number, found {value}")
 
 
 def _check(s: Scenario, src: Source) -> None:
-    """Checks across keys that the types alone do not express (each settings class checks its own)."""
-
-    def fail(path: str, message: str) -> None:
-        raise src.error(tuple(path.split(".")), message)
-
-    if not s.duration > 0:
-        fail("duration", f"expected a positive run length in seconds, found {s.duration}")
-    if s.noise.std < 0:
-        fail("noise.std", f"expected a standard deviation >= 0, found {s.noise.std}")
+    """The range of every value (:mod:`cosim.scenario_ranges`), then the checks across keys that the
+    types alone do not express (each settings class checks its own)."""
+    check_ranges(s, src)
     if s.plant.fmi_version not in (2, 3):
-        fail("plant.fmi_version", f"expected 2 or 3, found {s.plant.fmi_version}")
+        raise src.error(("plant", "fmi_version"), f"expected 2 or 3, found {s.plant.fmi_version}")
     if s.controller.kind not in KINDS:
-        fail("controller.kind", f"unknown controller kind {s.controller.kind!r}, expected one of {', '.join(KINDS)}")
-    previous = -float("inf")
-    for i, move in enumerate(s.moves):
-        if move.motion_time < 0:
-            fail(f"moves.{i}.motion_time", f"expected a motion time >= 0, found {move.motion_time}")
-        if move.time < 0 or move.time < previous:
-            fail(f"moves.{i}.time", f"expected request times >= 0 in increasing order, found {move.time}")
-        previous = move.time
+        raise src.error(
+            ("controller", "kind"),
+            f"unknown controller kind {s.controller.kind!r}, expected one of {', '.join(KINDS)}",
+        )
     for kind, c in (("", s.controller), *s.tuned.items()):
         _check_controller(s, ("controller", "by_kind", kind) if kind else ("controller",), c, src)
 
@@ -219,6 +216,8 @@ def _check(s: Scenario, src: Source) -> None:
 def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src: Source) -> None:
     """The model of `c` and what it implies for the scenario: whole samples, reachable targets."""
     _check_model(c.model, (*path, "model"), src)
+    check_horizon(s, c.model.dt, src)
+    _check_sizes(c, path[-1] if len(path) == 3 else s.controller.kind, path, src)
     samples = s.duration / c.model.dt
     if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
         raise src.error(
@@ -231,6 +230,25 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
                 ("moves", str(i), "target"),
                 f"target {move.target} m is outside the position bounds [{bounds[0]}, {bounds[1]}] m",
             )
+
+
+def _check_sizes(c: ControllerSpec, kind: str, path: tuple[str, ...], src: Source) -> None:
+    """The sizes of the bounds and of the disturbance model against the model's, as the controller
+    checks them (cheap: no horizon is built), its error at the scenario key it names."""
+    from controller.base import resolve_bounds
+    from controller.errors import ControllerError
+    from controller.model import augment
+
+    try:
+        model = c.model.lti()
+        resolve_bounds(model, c.settings)
+        if kind != "eompc":
+            augment(model, c.settings.bd, c.settings.cd)
+    except ControllerError as exc:
+        name, _, rest = str(exc).partition(": ")
+        if name in c.settings.TOML_TYPES:
+            raise src.error((*path, name), rest) from None
+        raise src.error((*path, "model"), str(exc)) from None
 
 
 def _position_bounds(c: ControllerSpec) -> tuple[float, float] | None:
