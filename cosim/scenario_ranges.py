@@ -104,9 +104,8 @@ def _check_finite(value: Any, path: tuple[str, ...], src: Source) -> None:
     elif isinstance(value, (list, tuple)):
         for i, item in enumerate(value):
             _check_finite(item, (*path, str(i)), src)
-    elif isinstance(value, (int, float, complex)) and not isinstance(value, bool):
-        if not cmath.isfinite(value):
-            raise src.error(path, f"expected a finite number, found {value}")
+    elif isinstance(value, (int, float, complex)) and not isinstance(value, bool) and not cmath.isfinite(value):
+        raise src.error(path, f"expected a finite number, found {value}")
 
 
 def _check_no_nan(value: Any, path: tuple[str, ...], src: Source) -> None:
