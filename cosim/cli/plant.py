@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from cosim.cli.common import assignments, progress_bar, progress_enabled
+from cosim.outputs import writable_file, writable_folder
 
 
 @click.command()
@@ -22,6 +23,8 @@ def build(out: Path | None) -> None:
     """
     import models
 
+    if out is not None:
+        writable_folder(out, "--out")
     for path in models.build_all(out):
         click.echo(str(path))
 
@@ -98,6 +101,7 @@ def identify(
     from cosim import identify as idm
     from cosim.fmu import Mapping
 
+    target = writable_file(out or Path(f"{Path(fmu).stem}.model.toml"), "-o")
     parameters = assignments(sets)
     options: dict[str, Any] = {"amplitude": amplitude, "clock": clock, "kp": kp, "duration": duration}
     settings = idm.IdentifySettings(integrator=integrator, **{k: v for k, v in options.items() if v is not None})
@@ -110,7 +114,7 @@ def identify(
             parameters=parameters,
             settings=settings,
         )
-    path = idm.write_model(out or Path(f"{Path(fmu).stem}.model.toml"), result)
+    path = idm.write_model(target, result)
     if json_out:
         click.echo(json.dumps({"model": str(path), **result.to_dict()}))
     else:

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from cosim.cli.common import load_scenario, progress_bar, progress_enabled
+from cosim.outputs import check_run_logs, log_out, writable_folder
 from cosim.scenario import KINDS
 
 
@@ -31,7 +32,7 @@ from cosim.scenario import KINDS
     help="Controller model file ([model] dt, A, B, C), e.g. from `cosim identify`.",
 )
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
-@click.option("--out", type=click.Path(path_type=Path), help="Log file stem or folder (default: logs/).")
+@click.option("--out", type=click.Path(), help="Log file stem, or folder if it exists or ends in / (default: logs/).")
 @click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
 @click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
 def run(
@@ -44,7 +45,7 @@ def run(
     disturbance_name: str | None,
     model_file: Path | None,
     sets: tuple[str, ...],
-    out: Path | None,
+    out: str | None,
     no_logs: bool,
     json_out: bool,
 ) -> None:
@@ -72,8 +73,11 @@ def run(
         velocity=velocity_name,
         disturbance=disturbance_name,
     )
+    out_path = log_out(out)
+    if not no_logs and (s.logs.rrd or s.logs.mcap):
+        check_run_logs(s, kind, out_path)
     with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
-        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)
+        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out_path, progress=progress)
     if json_out:
         click.echo(result.summary.to_json(indent=None))
     else:
@@ -107,6 +111,7 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
     from cosim.compare import compare as run_compare
 
     s = load_scenario(scenario, sets)
+    writable_folder(out if out is not None else Path(s.logs.dir), "--out" if out is not None else "logs.dir")
     with progress_bar(f"compare {s.name}", progress_enabled(json_out)) as progress:
         result = run_compare(s, out=out, logs=not no_logs, progress=progress)
     if json_out:

@@ -18,9 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.outputs import writable_folder
 from cosim.sweep.errors import SweepError, SweepFailed
 from cosim.sweep.executors import executor
-from cosim.sweep.grid import Axis, Run, grid, parse_vary, run_id
+from cosim.sweep.grid import MAX_RUNS, Axis, Run, fixed_values, grid, parse_vary, run_id
 from cosim.sweep.plots import MOTION_TIME_KEY, time_optimal_limit, write_figures
 from cosim.sweep.table import MANIFEST, RESULTS, TIMING_COLUMNS, Table, check_manifest, columns, figure_columns, flatten
 from cosim.sweep.worker import Task
@@ -43,6 +44,7 @@ __all__ = [
     "RESULTS",
     "MANIFEST",
     "MOTION_TIME_KEY",
+    "MAX_RUNS",
     "TIMING_COLUMNS",
 ]
 
@@ -92,10 +94,11 @@ def sweep(
     the runs this call has to do (those already in the table are skipped).
     """
     axes, runs = grid(scenario, vary, seeds=seeds, controllers=controllers, overrides=overrides)
+    if isinstance(scheduler, str):
+        _reach_scheduler(scheduler)
+    out = writable_folder(Path(out), "--out")
+    check_manifest(out, str(scenario), runs[0].scenario, fixed_values(overrides), [a.key for a in axes])
     _build_plants(runs)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    check_manifest(out, runs[0].scenario, str(scenario))
     moves = max(len(r.scenario.moves) for r in runs)
     table = Table(out / RESULTS, columns([a.key for a in axes], moves))
     todo = [r for r in runs if r.run_id not in table.done]
@@ -149,3 +152,28 @@ def _build_plants(runs: list[Run]) -> None:
     }
     for scenario in plants.values():
         master.plant_path(scenario)
+
+
+SCHEDULER_TIMEOUT_S = 5.0
+"""How long a sweep waits for a TCP connection to a `--scheduler` address before it gives up."""
+
+
+def _reach_scheduler(address: str) -> None:
+    """A TCP connection to a tcp://HOST:PORT (or HOST:PORT) scheduler, before any file is written:
+    an unreachable address fails in seconds, not after Dask's 30 s. Other protocols are left to Dask."""
+    import socket
+
+    scheme, sep, rest = address.partition("://")
+    if sep and scheme != "tcp":
+        return
+    host, colon, port = (rest if sep else address).rpartition(":")
+    if not colon or not port.isdigit() or not host:
+        raise SweepError(f"--scheduler {address!r}: expected tcp://HOST:PORT, for example tcp://10.0.0.5:8786")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=SCHEDULER_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else exc.strerror or str(exc)
+        raise SweepError(
+            f"--scheduler {address}: cannot connect ({reason} within {SCHEDULER_TIMEOUT_S:g} s); "
+            "expected a running Dask scheduler at that address"
+        ) from None

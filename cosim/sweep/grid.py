@@ -6,6 +6,9 @@ TOML values, a bare word is a string, a comma inside quotes or brackets is part 
 of K sets `noise.seed=i` (i = 1..K). Every grid point's scenario is loaded before the first run starts,
 so a bad key or value fails at once with its ScenarioError.
 
+A grid holds at most ``MAX_RUNS`` runs (points x seeds x controllers), counted before anything is built:
+a larger study is several sweeps, each with its own `--out`.
+
 A run's id is a stable hash of its overrides, seed and controller: the same grid point has the same id
 in every sweep, which is what lets a sweep resume.
 """
@@ -27,6 +30,9 @@ from cosim import scenario as scenario_mod
 from cosim.scenario import KINDS, Scenario, ScenarioError
 from cosim.sweep.errors import SweepError
 from cosim.tomlio import dumps_value, parse_list, parse_value
+
+MAX_RUNS = 10_000
+"""Most runs of one sweep (each is loaded and checked before the first run starts)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,8 @@ def _range(item: str, texts: list[str], numbers: list[Decimal]) -> tuple[Any, ..
     # Decimal arithmetic is exact on the numbers as written; the tolerance keeps a stop that is a
     # whole number of steps away (to 1e-9 of a step) inside the range.
     count = int((stop - start) / step + Decimal("1e-9")) + 1
+    if count > MAX_RUNS:
+        raise SweepError(f"bad --vary {item!r}: {count} points, more than a sweep's {MAX_RUNS} runs; use a larger step")
     integers = all(re.fullmatch(r"[+-]?[0-9_]+", t.strip()) for t in texts)
     points = (start + i * step for i in range(count))
     return tuple(int(p) if integers else float(p) for p in points)
@@ -109,9 +117,10 @@ def grid(
     """The runs of a sweep, each scenario loaded (and so validated), in a fixed order: controller,
     then the axes in the order given (the last one fastest), then the seed."""
     axes = _axes(vary)
-    fixed = _fixed(overrides)
+    fixed = fixed_values(overrides)
     _check_seeds(seeds, [a.key for a in axes], fixed)
     kinds = _kinds(scenario_mod.load(scenario, list(overrides)), controllers)
+    _check_size(axes, seeds or 1, len(kinds))
     seed_values: list[int | None] = list(range(1, seeds + 1)) if seeds is not None else [None]
     runs, seen = [], set()
     for kind, varied, seed in itertools.product(kinds, _points(axes), seed_values):
@@ -136,7 +145,16 @@ def _axes(vary: Sequence[str]) -> list[Axis]:
     return axes
 
 
-def _fixed(overrides: Sequence[str]) -> dict[str, Any]:
+def _check_size(axes: list[Axis], seeds: int, kinds: int) -> None:
+    points = math.prod(len(a.values) for a in axes)
+    if points * seeds * kinds > MAX_RUNS:
+        raise SweepError(
+            f"the grid has {points} points x {seeds} seeds x {kinds} controllers = {points * seeds * kinds} runs, "
+            f"more than a sweep's {MAX_RUNS}; use fewer values or seeds, or several sweeps with an --out each"
+        )
+
+
+def fixed_values(overrides: Sequence[str]) -> dict[str, Any]:
     """The `--set` items as values by key, read as the scenario reads them (for the run ids)."""
     fixed: dict[str, Any] = {}
     for item in overrides:

@@ -1,5 +1,5 @@
-"""The output folder of a sweep: `results.csv`, one row per run, and `sweep.json`, which base scenario
-the folder belongs to.
+"""The output folder of a sweep: `results.csv`, one row per run, and `sweep.json`, which sweep the folder
+belongs to (its scenario text, --set values and --vary keys).
 
 A row holds the run's id, its grid point, controller, seed, status and error, then every scalar figure
 of its summary (`flatten`). The table is appended and flushed as each run arrives; read back (to
@@ -18,7 +18,7 @@ from typing import Any
 from cosim.scenario import Scenario
 from cosim.summary import MoveSummary, RunSummary, Timing
 from cosim.sweep.errors import SweepError
-from cosim.tomlio import loads_value
+from cosim.tomlio import dumps_value, loads_value
 
 RESULTS = "results.csv"
 MANIFEST = "sweep.json"
@@ -149,16 +149,42 @@ def parse_cell(text: str) -> Any:
     return text
 
 
-def check_manifest(out: Path, scenario: Scenario, name: str) -> None:
-    """The output folder belongs to one base scenario: resuming with another would mix two sweeps."""
+def check_manifest(out: Path, name: str, scenario: Scenario, fixed: dict[str, Any], keys: list[str]) -> None:
+    """The output folder belongs to one sweep: its base scenario (the text), its `--set` values and
+    its `--vary` keys. Resuming with other ones would mix two configurations in one table; more
+    seeds, controllers or values of the same keys extend it."""
     path = out / MANIFEST
-    digest = hashlib.sha256(scenario.source.encode()).hexdigest()
+    identity = {
+        "scenario": name,
+        "scenario_sha256": hashlib.sha256(scenario.source.encode()).hexdigest(),
+        "set": {key: dumps_value(value) for key, value in sorted(fixed.items())},
+        "vary": list(keys),
+    }
     if path.exists():
-        recorded = json.loads(path.read_text(encoding="utf-8"))
-        if recorded.get("scenario_sha256") != digest:
+        try:
+            recorded = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise SweepError(f"{path} cannot be read ({exc}); choose another output folder") from None
+        difference = _difference(recorded if isinstance(recorded, dict) else {}, identity)
+        if difference:
             raise SweepError(
-                f"{out} holds a sweep of another scenario ({recorded.get('scenario')!r}, a different "
-                f"text); choose another output folder"
+                f"{out} holds a sweep with {difference}; use another --out, or the same scenario, "
+                f"--set values and --vary keys to resume it"
             )
         return
-    path.write_text(json.dumps({"scenario": name, "scenario_sha256": digest}, indent=2) + "\n", encoding="utf-8")
+    path.write_text(json.dumps(identity, indent=2) + "\n", encoding="utf-8")
+
+
+def _difference(recorded: dict[str, Any], identity: dict[str, Any]) -> str:
+    """What differs between the sweep recorded in a folder and this one ('' when nothing does)."""
+    if recorded.get("scenario_sha256") != identity["scenario_sha256"]:
+        return f"another scenario ({recorded.get('scenario')!r}, a different text)"
+    there, here = recorded.get("set", {}), identity["set"]  # a folder of an older version: no --set recorded
+    keys = sorted(k for k in there.keys() | here.keys() if there.get(k) != here.get(k))
+    if keys:
+        shown = [f"{k}: {there.get(k, 'unset')} there, {here.get(k, 'unset')} here" for k in keys]
+        return f"other --set values ({'; '.join(shown)})"
+    vary = recorded.get("vary", identity["vary"])
+    if vary != identity["vary"]:
+        return f"other --vary keys ({', '.join(vary) or 'none'} there, {', '.join(identity['vary'])} here)"
+    return ""

@@ -335,7 +335,7 @@ def test_a_sweep_started_again_skips_the_runs_done(paper_local, tmp_path, worker
 
 def test_an_output_folder_of_another_sweep_is_refused(paper_local):
     local, _ = paper_local
-    with pytest.raises(SweepError, match="holds a sweep of another scenario"):
+    with pytest.raises(SweepError, match="holds a sweep with another scenario"):
         sweep("motor", **PAPER_GRID, out=local.out)
-    with pytest.raises(SweepError, match="its columns differ"):
+    with pytest.raises(SweepError, match=r"other --vary keys \(moves.0.motion_time there, noise.std here\)"):
         sweep("paper", ["noise.std=0.0,1e-6"], out=local.out)
