@@ -158,7 +158,8 @@ def sweep(
     """Run a grid of co-simulations: energy against motion time, robustness studies.
 
     Results go to OUT/results.csv as they arrive, with plots next to it; started again with the same
-    OUT, the runs already there are skipped. A run that fails is recorded with its error.
+    OUT, the runs already there are skipped. A run that fails is recorded with its error, the others
+    go on, and the sweep exits with code 1 saying how many failed.
 
     \b
     Examples:
@@ -166,6 +167,7 @@ def sweep(
       cosim sweep motor --vary plant.parameters.mass=4.5,5,5.5 --seeds 10 --workers 2
       cosim sweep paper --vary noise.std=0.5e-6,2e-6 --scheduler tcp://127.0.0.1:8786
     """
+    from cosim.sweep import RunsFailed
     from cosim.sweep import sweep as run_sweep
 
     with progress_bar("sweep", progress_enabled(json_out), failures=True) as update:
@@ -189,3 +191,5 @@ def sweep(
         )
         for path in result.figures:
             click.echo(f"figure: {path}")
+    if result.failed:
+        raise RunsFailed(f"{result.failed} of {len(result.rows)} runs failed (see the error column of {result.table})")

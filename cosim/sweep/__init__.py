@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim.outputs import writable_folder
-from cosim.sweep.errors import SweepError, SweepFailed
+from cosim.sweep.errors import RunsFailed, SweepError, SweepFailed
 from cosim.sweep.executors import executor
 from cosim.sweep.grid import MAX_RUNS, Axis, Run, fixed_values, grid, parse_vary, run_id
 from cosim.sweep.plots import MOTION_TIME_KEY, time_optimal_limit, write_figures
@@ -31,6 +31,7 @@ __all__ = [
     "SweepResult",
     "SweepError",
     "SweepFailed",
+    "RunsFailed",
     "Progress",
     "Axis",
     "Run",

@@ -1,4 +1,5 @@
-"""The two ways a sweep stops: bad input before any run, or a worker process that died."""
+"""How a sweep ends badly: bad input before any run (2), a worker process that died (1), or runs
+that failed (1, after every other run was done and recorded)."""
 
 from __future__ import annotations
 
@@ -11,3 +12,7 @@ class SweepError(InputError):
 
 class SweepFailed(FailureError):
     """The sweep stopped (a worker process died); the rows written so far stay, start it again to resume."""
+
+
+class RunsFailed(FailureError):
+    """The sweep went through, but some of its runs failed (their rows say why): exit code 1."""

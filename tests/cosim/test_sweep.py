@@ -337,5 +337,5 @@ def test_an_output_folder_of_another_sweep_is_refused(paper_local):
     local, _ = paper_local
     with pytest.raises(SweepError, match="holds a sweep with another scenario"):
         sweep("motor", **PAPER_GRID, out=local.out)
-    with pytest.raises(SweepError, match=r"other --vary keys \(moves.0.motion_time there, noise.std here\)"):
+    with pytest.raises(SweepError, match=r"other --vary keys \(plant.parameters.mass there, noise.std here\)"):
         sweep("paper", ["noise.std=0.0,1e-6"], out=local.out)
