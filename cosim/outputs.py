@@ -53,7 +53,7 @@ def writable_folder(folder: Path, what: str) -> Path:
     except OSError as exc:
         reason = _REASONS.get(exc.errno or 0, exc.strerror or str(exc))
         raise OutputError(
-            f"{what} {str(folder)!r} cannot be written: {reason}; expected a folder you can write to"
+            f"{what}: folder {str(folder)!r} cannot be written: {reason}; expected a folder you can write to"
         ) from None
     return folder
 
@@ -62,7 +62,7 @@ def writable_file(path: Path, what: str) -> Path:
     """`path`, a file to write: not a folder, its folder writable (see `writable_folder`)."""
     path = Path(path)
     if path.is_dir():
-        raise OutputError(f"{what} {str(path)!r} is a folder, expected a file name")
+        raise OutputError(f"{what}: {str(path)!r} is a folder, expected a file name")
     writable_folder(path.parent, what)
     return path
 
