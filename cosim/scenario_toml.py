@@ -144,11 +144,13 @@ def _construct(cls: type[T], values: dict[str, Any], path: tuple[str, ...], src:
         return cls(**values)
     except _settings_module().SettingsError as exc:
         message = str(exc)
-        lead = re.match(r"([A-Za-z_]\w*)(: )?", message)  # "n_min: expected ..." names its field
-        name = lead.group(1) if lead else ""
+        lead = re.match(r"([A-Za-z_]\w*)((?:(?:, | < )[A-Za-z_]\w*)*)(: )?", message)  # "n_min: expected ..."
+        names = [lead.group(1), *re.findall(r"\w+", lead.group(2))] if lead else [""]
+        # of "u_min, u_max: ...", the one given on the command line, else the first
+        name = next((n for n in names if ".".join((*path, n)) in src.lines.overridden), names[0])
         if name in {f.name for f in fields(schema)}:
             path = (*path, name)
-        if lead and lead.group(2) and path and name == path[-1]:
+        if lead and lead.group(3) and not lead.group(2) and path and name == path[-1]:
             message = message[lead.end() :]
         raise src.error(path, message) from None
 
