@@ -12,8 +12,8 @@ from click.testing import CliRunner, Result
 from cosim.cli import cli
 
 
-@pytest.fixture
-def private_tmp(tmp_path, monkeypatch):
+@pytest.fixture(name="private_tmp")
+def private_tmp_fixture(tmp_path, monkeypatch):
     """A private, empty TMPDIR and working directory; the test fails if anything is left in TMPDIR."""
     tmp, work = tmp_path / "tmp", tmp_path / "work"
     tmp.mkdir()

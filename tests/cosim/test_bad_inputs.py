@@ -13,7 +13,7 @@ import tomllib
 from typing import Any
 
 import pytest
-from bad_inputs import assert_error, cosim, private_tmp  # noqa: F401  # private_tmp is a fixture
+from bad_inputs import assert_error, cosim, private_tmp_fixture  # noqa: F401  # the fixture private_tmp
 
 from cosim import scenario
 from cosim.scenario_ranges import MAX_HORIZON, MAX_SAMPLES
