@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import socket
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -126,3 +131,64 @@ def test_the_web_viewer_draws_the_recording_with_the_default_blueprint(recorded_
     )
     assert distinct_colours(png) > 50, f"a nearly uniform page: see {SCREENSHOT}"
     print(f"viewer screenshot: {SCREENSHOT}; blocked requests to the outside: {outside}")
+
+
+def not_recordings(folder: Path, recorded: Path) -> dict[str, tuple[Path, str]]:
+    """Files named .rrd that are no recording, with the reason the viewer gives."""
+    text, cut, empty = folder / "text.rrd", folder / "cut.rrd", folder / "empty.rrd"
+    text.write_text("hello\n")
+    data = recorded.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    empty.write_bytes(b"")
+    return {
+        "text": (text, "Failed to decode frame: file too small to be an RRD"),
+        "cut": (cut, "Failed to decode frame: Message payload"),
+        "empty": (empty, "Failed to decode frame: file too small to be an RRD"),
+    }
+
+
+def test_a_file_that_is_not_a_recording_is_refused_in_one_line(recorded_rrd, tmp_path):
+    from bad_inputs import cosim
+
+    for path, reason in not_recordings(tmp_path, recorded_rrd).values():
+        for args in (["--web"], []):
+            result = cosim("view", *args, str(path))
+            assert result.exit_code == 2, result.output
+            (line,) = result.stderr.splitlines()
+            assert line.startswith(f"Error: {path} is not a readable Rerun recording (Failed to read RRD file at ")
+            assert reason in line and line.endswith("); expected a .rrd file")
+
+
+def test_a_port_in_use_is_refused_before_the_server_starts(recorded_rrd):
+    from bad_inputs import assert_error, cosim
+
+    with socket.socket() as taken:
+        taken.bind((viewer.LOOPBACK, 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = cosim("view", "--web", str(recorded_rrd), "--port", str(port))
+    assert_error(result, f"port {port} is in use on 127.0.0.1; choose another --port")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_a_signal_stops_the_server_and_leaves_nothing(recorded_rrd, tmp_path, signum):
+    """`cosim view --web` in a process of its own, stopped by a signal: the rerun server (in its own
+    process group) goes too, its port is free again, and TMPDIR is empty."""
+    psutil = pytest.importorskip("psutil", reason="psutil finds the server process")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp), "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    port = viewer.free_port()
+    command = [sys.executable, "-m", "cosim", "view", "--web", str(recorded_rrd), "--port", str(port)]
+    with subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True) as process:
+        assert process.stderr is not None
+        first = process.stderr.readline()
+        assert first.startswith(f"Web viewer of {recorded_rrd} at http://127.0.0.1:{port}/"), first
+        (server,) = psutil.Process(process.pid).children()
+        process.send_signal(signum)
+        assert process.wait(timeout=30) == 0
+        assert process.stderr.read() == "Stopping the web viewer\n"
+    assert not server.is_running() or server.status() == psutil.STATUS_ZOMBIE
+    with socket.socket() as s:
+        s.bind((viewer.LOOPBACK, port))  # free again
+    assert list(tmp.iterdir()) == []
