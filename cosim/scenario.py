@@ -232,23 +232,44 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
             )
 
 
+_SIZES_CHECKED: dict[str, str | None] = {}  # by repr of (kind, model, settings): the error, or None
+
+
 def _check_sizes(c: ControllerSpec, kind: str, path: tuple[str, ...], src: Source) -> None:
-    """The sizes of the bounds and of the disturbance model against the model's, as the controller
-    checks them (cheap: no horizon is built), its error at the scenario key it names."""
+    """The sizes of the bounds, of the disturbance model and of the estimator against the model's,
+    checked as the controller checks them (cheap: no horizon is built; once per distinct
+    controller), its error at the scenario key it names."""
+    key = repr((kind, c.model, c.settings))
+    if key not in _SIZES_CHECKED:
+        _SIZES_CHECKED[key] = _size_error(c, kind)
+    error = _SIZES_CHECKED[key]
+    if error is None:
+        return
+    name, _, rest = error.partition(": ")
+    words = name.replace(",", " ").split()
+    if name in c.settings.TOML_TYPES:
+        raise src.error((*path, name), rest)
+    if words and words[0] == "estimator":
+        field = next((w for w in words if w in c.settings.estimator.TOML_TYPES), None)
+        raise src.error((*path, "estimator", *([field] if field else [])), error)
+    raise src.error((*path, "model"), error)
+
+
+def _size_error(c: ControllerSpec, kind: str) -> str | None:
     from controller.base import resolve_bounds
     from controller.errors import ControllerError
+    from controller.estimator import design_estimator
     from controller.model import augment
 
     try:
         model = c.model.lti()
         resolve_bounds(model, c.settings)
-        if kind != "eompc":
-            augment(model, c.settings.bd, c.settings.cd)
+        offset_free = kind != "eompc"
+        aug = augment(model, c.settings.bd, c.settings.cd, disturbance=offset_free)
+        design_estimator(aug, c.settings.estimator, allow_bandwidth_fallback=not offset_free)
     except ControllerError as exc:
-        name, _, rest = str(exc).partition(": ")
-        if name in c.settings.TOML_TYPES:
-            raise src.error((*path, name), rest) from None
-        raise src.error((*path, "model"), str(exc)) from None
+        return str(exc)
+    return None
 
 
 def _position_bounds(c: ControllerSpec) -> tuple[float, float] | None:

@@ -52,6 +52,14 @@ CASES = [
     ("controller.bd=nan", "controller.bd (from --set): expected a finite number, found nan"),
     ("controller.u_min=[-3, -3]", "controller.u_min (from --set): expected a scalar or 1 values but found 2"),
     ("controller.E=[[1, 2]]", "controller.E (from --set): expected (2, 1) but found (1, 2)"),
+    (
+        "controller.estimator.gain=[1]",
+        "controller.estimator.gain (from --set): estimator gain: expected a size for 3 estimated states but found 1",
+    ),
+    (
+        "controller.model.C=[[0, 0]]",
+        "controller.model (from --set): (C, A): expected a detectable pair but an unstable mode is unobservable",
+    ),
     ('name="../../x"', f"name (from --set): {NAME_RULE}, found '../../x'"),
     ('name="a/b"', f"name (from --set): {NAME_RULE}, found 'a/b'"),
     ('name=""', f"name (from --set): {NAME_RULE}, found ''"),
