@@ -7,7 +7,6 @@ function of it alone. Every error names the key and, where the key came from a f
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import replace
 from importlib import resources
@@ -186,16 +185,12 @@ def _tuned(
 
 def _check_model(m: ModelSpec, path: tuple[str, ...], src: Source) -> None:
     """What the matrices' element types do not say: a positive dt, rows of equal length."""
-    if not 0 < m.dt < float("inf"):
+    if not m.dt > 0:
         raise src.error((*path, "dt"), f"expected a positive sample time, found {m.dt}")
     for key in ("A", "B", "C"):
         rows = getattr(m, key)
         if not rows or len({len(row) for row in rows}) != 1 or not rows[0]:
             raise src.error((*path, key), f"expected a matrix (rows of equal length), found {rows}")
-        for i, row in enumerate(rows):
-            for j, value in enumerate(row):
-                if not math.isfinite(value):
-                    raise src.error((*path, key, str(i), str(j)), f"expected a finite number, found {value}")
 
 
 def _check(s: Scenario, src: Source) -> None:
@@ -217,7 +212,11 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
     """The model of `c` and what it implies for the scenario: whole samples, reachable targets."""
     _check_model(c.model, (*path, "model"), src)
     check_horizon(s, c.model.dt, src)
-    _check_sizes(c, path[-1] if len(path) == 3 else s.controller.kind, path, src)
+    # the base controller runs as the scenario's kind unless a by_kind table tunes that kind (the
+    # other kinds a run may choose are checked when their controller is built)
+    kind = path[-1] if len(path) == 3 else s.controller.kind
+    if len(path) == 3 or kind not in s.tuned:
+        _check_sizes(s, c, kind, path, src)
     samples = s.duration / c.model.dt
     if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
         raise src.error(
@@ -235,7 +234,7 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
 _SIZES_CHECKED: dict[str, str | None] = {}  # by repr of (kind, model, settings): the error, or None
 
 
-def _check_sizes(c: ControllerSpec, kind: str, path: tuple[str, ...], src: Source) -> None:
+def _check_sizes(s: Scenario, c: ControllerSpec, kind: str, path: tuple[str, ...], src: Source) -> None:
     """The sizes of the bounds, of the disturbance model and of the estimator against the model's,
     checked as the controller checks them (cheap: no horizon is built; once per distinct
     controller), its error at the scenario key it names."""
@@ -248,11 +247,22 @@ def _check_sizes(c: ControllerSpec, kind: str, path: tuple[str, ...], src: Sourc
     name, _, rest = error.partition(": ")
     words = name.replace(",", " ").split()
     if name in c.settings.TOML_TYPES:
-        raise src.error((*path, name), rest)
+        raise src.error(_origin(s, (*path, name)), rest)
     if words and words[0] == "estimator":
         field = next((w for w in words if w in c.settings.estimator.TOML_TYPES), None)
-        raise src.error((*path, "estimator", *([field] if field else [])), error)
-    raise src.error((*path, "model"), error)
+        raise src.error(_origin(s, (*path, "estimator", *([field] if field else []))), error)
+    raise src.error(_origin(s, (*path, "model")), error)
+
+
+def _origin(s: Scenario, key: tuple[str, ...]) -> tuple[str, ...]:
+    """A key of a by_kind table that the table does not set is the [controller] key it inherits."""
+    if len(key) > 3 and key[1] == "by_kind":
+        node: Any = s.controller.by_kind.get(key[2], {})
+        for part in key[3:]:
+            if not isinstance(node, dict) or part not in node:
+                return ("controller", *key[3:])
+            node = node[part]
+    return key
 
 
 def _size_error(c: ControllerSpec, kind: str) -> str | None:
