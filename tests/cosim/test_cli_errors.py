@@ -140,3 +140,32 @@ def test_view_refuses_what_is_not_a_recording(runner, tmp_path):
     assert_one_line_error(
         invoke(runner, "view", str(other)), f"'{other}' is not a Rerun recording: expected a .rrd file"
     )
+
+
+def _needs_cli_change() -> None:
+    """The two tests below need the change to cosim/cli/__init__.py given in the report of helper
+    `inputs` (that file belongs to another helper); they run once it is merged."""
+    import inspect
+
+    if "Exit codes:" not in (cli.help or "") or "print_exc" not in inspect.getsource(type(cli).main):
+        pytest.skip("needs the cosim/cli/__init__.py change of the inputs report (exit codes in --help, --debug)")
+
+
+def test_the_exit_codes_are_in_the_top_level_help(runner):
+    _needs_cli_change()
+    text = invoke(runner, "--help").stdout
+    assert re.search(r"Exit codes:\s+0  done\s+1  a run, an experiment or the viewer failed", text), text
+    assert "with failed runs" in text and re.search(r"\s2  bad input, before any work", text)
+
+
+def test_debug_shows_the_traceback_but_keeps_the_exit_code():
+    import subprocess
+    import sys
+
+    _needs_cli_change()
+    done = subprocess.run(
+        [sys.executable, "-m", "cosim", "--debug", "run", "--set", "duration=inf"], capture_output=True, text=True
+    )
+    assert done.returncode == 2
+    assert "Traceback (most recent call last)" in done.stderr
+    assert done.stderr.endswith("Error: scenario 'motor': duration (from --set): expected a finite number, found inf\n")
