@@ -11,6 +11,7 @@ The rules (each error names the key and its line, or "from --set"):
 - noise.std in [0, 1] m, noise.seed >= 0;
 - summary.settle_band > 0 m, summary.rms_window > 0 s;
 - moves: request times >= 0 in increasing order, motion times >= 0;
+- plant.fmu: "builtin:NAME" of a plant in models/ (linear_motor, flexible_axis), or a path (not empty);
 - name: 1 to 64 letters, digits, '.', '_' or '-', not starting with '.' or '-' (it names the log
   files: no folders, nothing outside the logs folder).
 
@@ -49,6 +50,7 @@ def check_ranges(s: Scenario, src: Source) -> None:
 
     if not NAME_RULE.fullmatch(s.name):
         fail("name", f"expected {NAME_TEXT}, found {s.name!r}")
+    _check_plant(s, src)
     _check_finite(s, (), src)
     if not s.duration > 0:
         fail("duration", f"expected a positive run length in seconds, found {s.duration}")
@@ -74,6 +76,17 @@ def check_ranges(s: Scenario, src: Source) -> None:
             raise src.error(
                 (*path, "n_max"), f"expected a horizon of at most {MAX_HORIZON} samples, found {c.settings.n_max}"
             )
+
+
+def _check_plant(s: Scenario, src: Source) -> None:
+    from models import PLANTS
+
+    builtin = s.builtin_plant
+    if builtin is not None and builtin not in PLANTS:
+        names = ", ".join(f"builtin:{p}" for p in PLANTS)
+        raise src.error(("plant", "fmu"), f"unknown built-in plant {builtin!r}, expected one of {names} or an FMU path")
+    if not s.plant.fmu.strip():
+        raise src.error(("plant", "fmu"), "expected builtin:NAME or the path of an .fmu file, found ''")
 
 
 def check_horizon(s: Scenario, dt: float, src: Source) -> None:

@@ -60,6 +60,12 @@ CASES = [
         "controller.model.C=[[0, 0]]",
         "controller.model (from --set): (C, A): expected a detectable pair but an unstable mode is unobservable",
     ),
+    (
+        "plant.fmu=builtin:nosuch",
+        "plant.fmu (from --set): unknown built-in plant 'nosuch', expected one of builtin:linear_motor, "
+        "builtin:flexible_axis or an FMU path",
+    ),
+    ('plant.fmu=""', "plant.fmu (from --set): expected builtin:NAME or the path of an .fmu file, found ''"),
     ('name="../../x"', f"name (from --set): {NAME_RULE}, found '../../x'"),
     ('name="a/b"', f"name (from --set): {NAME_RULE}, found 'a/b'"),
     ('name=""', f"name (from --set): {NAME_RULE}, found ''"),
