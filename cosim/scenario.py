@@ -7,6 +7,7 @@ function of it alone. Every error names the key and, where the key came from a f
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import replace
 from importlib import resources
@@ -231,7 +232,7 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
             )
 
 
-_SIZES_CHECKED: dict[str, str | None] = {}  # by repr of (kind, model, settings): the error, or None
+_SIZES_CHECKED: dict[str, tuple[str, str] | None] = {}  # by repr of (kind, model, settings): the error
 
 
 def _check_sizes(s: Scenario, c: ControllerSpec, kind: str, path: tuple[str, ...], src: Source) -> None:
@@ -241,16 +242,19 @@ def _check_sizes(s: Scenario, c: ControllerSpec, kind: str, path: tuple[str, ...
     key = repr((kind, c.model, c.settings))
     if key not in _SIZES_CHECKED:
         _SIZES_CHECKED[key] = _size_error(c, kind)
-    error = _SIZES_CHECKED[key]
-    if error is None:
+    found = _SIZES_CHECKED[key]
+    if found is None:
         return
+    kind_of_error, error = found
     name, _, rest = error.partition(": ")
-    words = name.replace(",", " ").split()
+    words = name.replace(",", " ").split() if re.fullmatch(r"[\w ,]+", name) else []  # "kalman_q, kalman_r: ..."
     if name in c.settings.TOML_TYPES:
         raise src.error(_origin(s, (*path, name)), rest)
-    if words and words[0] == "estimator":
-        field = next((w for w in words if w in c.settings.estimator.TOML_TYPES), None)
-        raise src.error(_origin(s, (*path, "estimator", *([field] if field else []))), error)
+    if kind_of_error == "EstimatorError":
+        estimator = c.settings.estimator
+        source = {"bandwidth": "bandwidth_hz", "kalman": "kalman_q"}.get(estimator.source, estimator.source)
+        field = next((w for w in words if w in estimator.TOML_TYPES), source)
+        raise src.error(_origin(s, (*path, "estimator", field)), error)
     raise src.error(_origin(s, (*path, "model")), error)
 
 
@@ -265,7 +269,8 @@ def _origin(s: Scenario, key: tuple[str, ...]) -> tuple[str, ...]:
     return key
 
 
-def _size_error(c: ControllerSpec, kind: str) -> str | None:
+def _size_error(c: ControllerSpec, kind: str) -> tuple[str, str] | None:
+    """The controller's error (its class name and message) for `c` as a `kind`, if it has one."""
     from controller.base import resolve_bounds
     from controller.errors import ControllerError
     from controller.estimator import design_estimator
@@ -278,7 +283,7 @@ def _size_error(c: ControllerSpec, kind: str) -> str | None:
         aug = augment(model, c.settings.bd, c.settings.cd, disturbance=offset_free)
         design_estimator(aug, c.settings.estimator, allow_bandwidth_fallback=not offset_free)
     except ControllerError as exc:
-        return str(exc)
+        return type(exc).__name__, str(exc)
     return None
 
 

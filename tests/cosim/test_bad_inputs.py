@@ -57,6 +57,11 @@ CASES = [
         "controller.estimator.gain (from --set): estimator gain: expected a size for 3 estimated states but found 1",
     ),
     (
+        "controller.estimator.bandwidth_hz=1e300",
+        "controller.estimator.bandwidth_hz (from --set): pole placement for poles [0j, 0j, 0j] failed: at least one "
+        "of the requested pole is repeated more than rank(B) times",
+    ),
+    (
         "controller.model.C=[[0, 0]]",
         "controller.model (from --set): (C, A): expected a detectable pair but an unstable mode is unobservable",
     ),
