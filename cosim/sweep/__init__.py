@@ -20,7 +20,7 @@ from typing import Any
 
 from cosim.outputs import writable_folder
 from cosim.sweep.errors import RunsFailed, SweepError, SweepFailed
-from cosim.sweep.executors import executor
+from cosim.sweep.executors import Executor, executor
 from cosim.sweep.grid import MAX_RUNS, Axis, Run, fixed_values, grid, parse_vary, run_id
 from cosim.sweep.plots import MOTION_TIME_KEY, time_optimal_limit, write_figures
 from cosim.sweep.table import MANIFEST, RESULTS, TIMING_COLUMNS, Table, check_manifest, columns, figure_columns, flatten
@@ -95,32 +95,38 @@ def sweep(
     the runs this call has to do (those already in the table are skipped).
     """
     axes, runs = grid(scenario, vary, seeds=seeds, controllers=controllers, overrides=overrides)
-    if isinstance(scheduler, str):
-        _reach_scheduler(scheduler)
-    out = writable_folder(Path(out), "--out")
-    check_manifest(out, str(scenario), runs[0].scenario, fixed_values(overrides), [a.key for a in axes])
-    _build_plants(runs)
-    moves = max(len(r.scenario.moves) for r in runs)
-    table = Table(out / RESULTS, columns([a.key for a in axes], moves))
-    todo = [r for r in runs if r.run_id not in table.done]
+    cluster = _connect(scheduler) if scheduler is not None else None  # before any file is written
     try:
-        done = _execute(todo, table, workers, scheduler, progress)
+        out = writable_folder(Path(out), "--out")
+        check_manifest(out, str(scenario), runs[0].scenario, fixed_values(overrides), [a.key for a in axes])
+        _build_plants(runs)
+        moves = max(len(r.scenario.moves) for r in runs)
+        table = Table(out / RESULTS, columns([a.key for a in axes], moves))
+        todo = [r for r in runs if r.run_id not in table.done]
+        try:
+            done = _execute(todo, table, cluster, workers, progress)
+        finally:
+            table.close()
     finally:
-        table.close()
+        if cluster is not None:
+            cluster.close()
     rows = [table.done[r.run_id] for r in runs]
     failed = sum(r["status"] != "ok" for r in rows)
     return SweepResult(out, table.path, rows, done, len(runs) - len(todo), failed, write_figures(rows, axes, out))
 
 
-def _execute(todo: list[Run], table: Table, workers: int | None, scheduler: Any, progress: Progress | None) -> int:
-    """Run `todo`, appending each outcome to `table` as it arrives; the number of runs done."""
+def _execute(
+    todo: list[Run], table: Table, cluster: Executor | None, workers: int | None, progress: Progress | None
+) -> int:
+    """Run `todo` on `cluster`, else on local workers, appending each outcome to `table` as it arrives;
+    the number of runs done."""
     done = failed = 0
     if progress is not None:
         progress(0, 0, len(todo))
     if not todo:
         return 0
     by_id = {r.run_id: r for r in todo}
-    runner = executor(workers, scheduler)
+    runner = cluster or executor(workers, None)
     try:
         for outcome in runner.run(Task(r.run_id, r.scenario, r.controller) for r in todo):
             run = by_id[outcome.run_id]
@@ -140,7 +146,8 @@ def _execute(todo: list[Run], table: Table, workers: int | None, scheduler: Any,
             if progress is not None:
                 progress(done, failed, len(todo))
     finally:
-        runner.close()
+        if runner is not cluster:
+            runner.close()
     return done
 
 
@@ -156,12 +163,32 @@ def _build_plants(runs: list[Run]) -> None:
 
 
 SCHEDULER_TIMEOUT_S = 5.0
-"""How long a sweep waits for a TCP connection to a `--scheduler` address before it gives up."""
+"""How long a sweep waits for a `--scheduler` to answer before it gives up (Dask's own default: 30 s)."""
+
+
+def _connect(scheduler: Any) -> Executor:
+    """The Dask executor of `scheduler`, connected before any file is written: an address that does
+    not answer, or answers but is no Dask scheduler, fails in seconds with one line."""
+    if not isinstance(scheduler, str):
+        return executor(None, scheduler)  # a Client or a cluster object: the caller's, connected already
+    _reach_scheduler(scheduler)
+    import dask
+    import distributed  # noqa: F401  # its defaults in dask.config before the `set` (which restores on exit)
+
+    try:
+        with dask.config.set({"distributed.comm.timeouts.connect": f"{SCHEDULER_TIMEOUT_S:g}s"}):
+            return executor(None, scheduler)
+    except Exception as exc:  # distributed raises OSError, TimeoutError, or whatever a peer's bytes cause
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SweepError(
+            f"--scheduler {scheduler}: no Dask scheduler answers there ({type(exc).__name__}: {reason}); "
+            "expected a running Dask scheduler at that address"
+        ) from None
 
 
 def _reach_scheduler(address: str) -> None:
-    """A TCP connection to a tcp://HOST:PORT (or HOST:PORT) scheduler, before any file is written:
-    an unreachable address fails in seconds, not after Dask's 30 s. Other protocols are left to Dask."""
+    """A TCP connection to a tcp://HOST:PORT (or HOST:PORT) scheduler: an unreachable address fails
+    in seconds. Other protocols are left to Dask."""
     import socket
 
     scheme, sep, rest = address.partition("://")

@@ -82,3 +82,36 @@ def test_a_sweep_with_failed_runs_exits_1_saying_how_many(private_tmp):
     assert "2 runs in out/results.csv: 2 done now, 0 already there, 1 failed" in result.stdout
     assert result.stderr == "Error: 1 of 2 runs failed (see the error column of out/results.csv)\n"
     assert "Traceback" not in result.output
+
+
+def test_an_address_that_answers_but_is_no_scheduler_fails_fast(private_tmp):
+    """A peer that accepts the connection and sends bytes that are no Dask handshake (an HTTP server,
+    a proxy): one line, exit 2, nothing written."""
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+
+    def answer() -> None:
+        while True:
+            try:
+                peer, _ = server.accept()
+            except OSError:
+                return  # closed
+            with peer:
+                peer.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n" * 4)
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        address = f"tcp://127.0.0.1:{port}"
+        result = cosim("sweep", "motor", "--vary", "noise.std=0,1e-6", "--scheduler", address, "--out", "out")
+    finally:
+        server.close()
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"Error: --scheduler {address}: no Dask scheduler answers there (")
+    assert line.endswith("); expected a running Dask scheduler at that address")
+    assert files_under(private_tmp) == []
