@@ -136,11 +136,17 @@ class AugmentedModel:
     """
 
     plant: LTIModel
+    """The plant model x+ = A x + B u, y = C x."""
     Bd: NDArray[np.float64]
+    """Disturbance input matrix (n, nd)."""
     Cd: NDArray[np.float64]
+    """Disturbance output matrix (p, nd)."""
     A: NDArray[np.float64]
+    """A~ = [[A, Bd], [0, I]]."""
     B: NDArray[np.float64]
+    """B~ = [B; 0]."""
     C: NDArray[np.float64]
+    """C~ = [C, Cd]."""
 
     @property
     def n(self) -> int:

@@ -109,23 +109,27 @@ class Bounds:
 
 @dataclass(frozen=True, eq=False)
 class HorizonMaps:
-    """Maps of one horizon N over xi = [v; U] (nv + N m columns).
-
-    ``plan`` rows: u_0..u_(Nmax-1) (Nmax m) then y_0..y_Nmax ((Nmax+1) p), u_k = u_ref for k >= N.
-    ``bounded`` rows: E u_k for k = 0..Nmax-1, then F x_k (or y_k) for k = 1..Nmax, within
-    ``lower`` and ``upper``. ``x_N``: the state x_N; ``x_all``: the states x_0..x_Nmax
-    (Nmax + 1, n, columns); ``x_ref``, ``u_ref``: the target (Eq. 5) on v (no U columns).
-    """
+    """Maps of one horizon N over xi = [v; U] (nv + N m columns): each field is a matrix whose product
+    with xi gives the quantity named (``x_ref`` and ``u_ref`` act on v alone)."""
 
     N: int
+    """The horizon, in samples."""
     plan: NDArray[np.float64]
+    """Rows u_0..u_(Nmax-1) (Nmax m), then y_0..y_Nmax ((Nmax+1) p); u_k = u_ref for k >= N."""
     bounded: NDArray[np.float64]
+    """Rows E u_k for k = 0..Nmax-1, then F x_k (or y_k) for k = 1..Nmax."""
     lower: NDArray[np.float64]
+    """Lower bounds of the ``bounded`` rows."""
     upper: NDArray[np.float64]
+    """Upper bounds of the ``bounded`` rows."""
     x_N: NDArray[np.float64]
+    """The state x_N at the end of the horizon."""
     x_all: NDArray[np.float64]
+    """The states x_0..x_Nmax, shape (Nmax + 1, n, columns)."""
     x_ref: NDArray[np.float64]
+    """The state target of Eq. (5), on v."""
     u_ref: NDArray[np.float64]
+    """The input target of Eq. (5), on v."""
     free_rows: NDArray[np.intp]
     """Index of the bounded rows that depend on U (inputs k < N, outputs k = 1..N-1)."""
 
