@@ -165,6 +165,9 @@ def print_identification(result: Identification, path: Path, console: Console | 
         table.add_row(f"pole {i + 1}", f"{z}  (|z| = {abs(p):.6f}, {hz:.2f} Hz)")
     unit = "m/s per A" if result.dc_gain_kind == "velocity" else "m per A"
     table.add_row(f"DC gain ({result.dc_gain_kind})", f"{result.dc_gain:.6g} {unit}")
-    table.add_row("fit on validation data", f"{result.fit_percent:.2f} % (NRMSE {result.nrmse:.3g})")
+    from cosim.identify_report import identification_rows
+
+    for name, value in identification_rows(result):
+        table.add_row(name, value)
     table.add_row("model file", str(path))
     console.print(table)

@@ -55,21 +55,40 @@ def inspect(fmu: Path) -> None:
 @click.option(
     "--set", "sets", multiple=True, metavar="NAME=VALUE", help="FMU parameter for the experiment (repeatable)."
 )
-@click.option("--integrator", is_flag=True, help="Fix one pole at z = 1 (an integrating axis).")
 @click.option(
-    "--amplitude", type=click.FloatRange(min=0, min_open=True), help="Excitation amplitude [A] (default 1.5)."
+    "--integrator/--no-integrator",
+    default=None,
+    help="Force a pole at z = 1, or none (default: decided from the data, the evidence reported).",
+)
+@click.option(
+    "--amplitude", type=click.FloatRange(min=0, min_open=True), help="PRBS excitation amplitude [A] (default 1.5)."
 )
 @click.option(
     "--clock",
     type=click.FloatRange(min=0, min_open=True),
     help="Shortest hold of the PRBS excitation [s] (default 0.1; shorter to excite a resonance).",
 )
-@click.option("--kp", type=float, help="Gain of the stabilising position feedback [A/m] (default 30).")
+@click.option("--kp", type=float, help="Gain of the position feedback that follows the reference [A/m] (default 30).")
+@click.option(
+    "--travel",
+    type=click.FloatRange(min=0),
+    help="The triangular position reference goes to start +- travel [m] (default 0.05; 0: none).",
+)
+@click.option(
+    "--speed",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Speed of the triangular reference [m/s] (default 0.4).",
+)
+@click.option(
+    "--band",
+    type=click.FloatRange(min=0, min_open=True),
+    help="The axis must stay within start +- band [m] (default 0.1).",
+)
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), help="Experiment length [s] (default 20).")
 @click.option(
     "-o", "--out", type=click.Path(path_type=Path), help="Model file to write (default: <FMU name>.model.toml)."
 )
-@click.option("--json", "json_out", is_flag=True, help="Print poles, DC gain and fit as JSON.")
+@click.option("--json", "json_out", is_flag=True, help="Print poles, DC gain, friction, integrator and fit as JSON.")
 def identify(
     fmu: Path,
     input_name: str,
@@ -77,29 +96,37 @@ def identify(
     order: int,
     sample_time: float,
     sets: tuple[str, ...],
-    integrator: bool,
+    integrator: bool | None,
     amplitude: float | None,
     clock: float | None,
     kp: float | None,
+    travel: float | None,
+    speed: float | None,
+    band: float | None,
     duration: float | None,
     out: Path | None,
     json_out: bool,
 ) -> None:
-    """Identify a discrete model of FMU from an experiment on the FMU itself.
+    """Identify a discrete model and the friction of FMU from an experiment on the FMU itself.
 
-    The axis is excited around a stabilising position feedback, so that it stays inside its band;
-    the model (current to position) is fitted on part of the data and checked on the rest.
+    A position feedback makes the axis follow a slow triangle (start +- travel, at speed) inside
+    its band while a PRBS is added to the current, so that it keeps moving one way along each ramp
+    and its friction keeps a known sign. The model (current to position) and the Coulomb friction
+    are fitted together on part of the data (one-direction motion only) and checked on the rest;
+    integrator or not is decided from the data.
 
     \b
     Examples:
       cosim identify axis.fmu --input i_q --output x_load --order 4 -o axis.toml
-      cosim identify linear_motor.fmu --input u --output position --set friction_model=off
+      cosim identify flexible_axis.fmu --input motor_current --output load_position \\
+          --order 4 --clock 0.02 --amplitude 0.75
     """
     from cosim import identify as idm
     from cosim.fmu import Mapping
 
     parameters = assignments(sets)
     options: dict[str, Any] = {"amplitude": amplitude, "clock": clock, "kp": kp, "duration": duration}
+    options |= {"travel": travel, "speed": speed, "band": band}
     settings = idm.IdentifySettings(integrator=integrator, **{k: v for k, v in options.items() if v is not None})
     with progress_bar("identifying", progress_enabled(json_out)):
         result = idm.identify(

@@ -39,7 +39,7 @@ def test_the_shipped_model_is_what_identification_finds():
         order=4,
         dt=DT,
         parameters={"friction": "off"},
-        settings=idm.IdentifySettings(clock=0.02),
+        settings=idm.IdentifySettings(clock=0.02, amplitude=0.75),
     )
     np.testing.assert_allclose(sorted_poles(found.poles), sorted_poles(exact_poles()), rtol=1e-4, atol=1e-6)
     resonance = [p for p in found.poles if p.imag > 0][0]

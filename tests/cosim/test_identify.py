@@ -1,4 +1,5 @@
-"""System identification on the real linear-motor FMU, the fit on analytic data, and model files."""
+"""System identification on the real linear-motor FMU, the fit on analytic data, and model files
+(the plants with their friction on: test_identify_friction.py)."""
 
 from __future__ import annotations
 
@@ -74,20 +75,30 @@ def test_frictionless_fit_on_held_out_data(frictionless: idm.Identification) -> 
     assert result.y_simulated.shape == result.y[k:].shape
     assert result.fit_percent > 95.0
     # the fit as RMS error over the standard deviation of the held-out output
-    held_out = result.y[k:]
-    rms_error = math.sqrt(np.mean((held_out - result.y_simulated) ** 2))
+    simulated = ~np.isnan(result.y_simulated)  # the stretches of one-direction motion, from their 2 n-th sample
+    assert 0.3 < np.mean(simulated) < 1.0
+    held_out = result.y[k:][simulated]
+    rms_error = math.sqrt(np.mean((held_out - result.y_simulated[simulated]) ** 2))
     assert result.nrmse == pytest.approx(rms_error / np.std(held_out), rel=1e-9)
     assert result.fit_percent == pytest.approx(100.0 * (1.0 - rms_error / np.std(held_out)), rel=1e-9)
 
 
-def test_the_validation_output_is_simulated_not_predicted(frictionless: idm.Identification) -> None:
-    """y_simulated is the model's free run over the held-out inputs from one state: take away the
-    response to those inputs from rest and an unforced response C A^j x0 is left, exactly. A one-step
-    predictor, corrected by every measurement, would leave the noise in it instead."""
-    model, k = frictionless.model, frictionless.validation_start
-    u = frictionless.u[k:]
+@pytest.mark.parametrize("which", ["frictionless", "physical"])
+def test_the_validation_output_is_simulated_not_predicted(which: str, request: pytest.FixtureRequest) -> None:
+    """Over each stretch of one-direction motion y_simulated is the model's free run, friction term
+    included (u + offset - coulomb sign(v)), from one state: take away the response to those inputs
+    from rest and an unforced response C A^j x0 is left, exactly. A one-step predictor, corrected by
+    every measurement, would leave the noise in it instead."""
+    result: idm.Identification = request.getfixturevalue(which)
+    model, k, f = result.model, result.validation_start, result.friction
+    simulated = np.flatnonzero(~np.isnan(result.y_simulated))
+    ends = np.flatnonzero(np.diff(simulated) > 1)
+    first, last = simulated[ends[0] + 1], simulated[ends[1]]  # the second stretch
+    y_sim = result.y_simulated[first : last + 1]
+    direction = np.sign(result.y[k + last] - result.y[k + first])
+    u = result.u[k + first : k + last + 1] + f.offset_A - f.coulomb_A * direction
     _, from_rest, _ = scipy.signal.dlsim((model.A, model.B, model.C, model.D, DT), u, x0=np.zeros(model.n))
-    unforced = frictionless.y_simulated - from_rest[:, 0]
+    unforced = y_sim - from_rest[:, 0]
     # the unforced response C A^j x0, j = 0, 1, ..., by repeated multiplication
     basis = np.empty((u.size, model.n))
     row = model.C[0]
@@ -95,9 +106,9 @@ def test_the_validation_output_is_simulated_not_predicted(frictionless: idm.Iden
         basis[j] = row
         row = row @ model.A
     x0, *_ = np.linalg.lstsq(basis, unforced, rcond=None)
-    assert np.max(np.abs(basis @ x0 - unforced)) < 1e-9 * np.max(np.abs(frictionless.y_simulated))
-    noise = frictionless.settings.noise_std
-    assert np.max(np.abs(frictionless.y[k:] - frictionless.y_simulated)) > 3 * noise  # and it is not the data
+    assert np.max(np.abs(basis @ x0 - unforced)) < 1e-9 * np.max(np.abs(y_sim))
+    noise = result.settings.noise_std
+    assert np.max(np.abs(result.y[k + first : k + last + 1] - y_sim)) > 3 * noise  # and it is not the data
 
 
 def test_the_axis_stays_in_its_band_and_the_record_is_complete(
@@ -109,36 +120,64 @@ def test_the_axis_stays_in_its_band_and_the_record_is_complete(
         assert result.t == pytest.approx(np.arange(n) * DT)
         assert result.u.shape == result.y.shape == result.excitation.shape == (n,)
         assert np.max(np.abs(result.y - result.y[0])) < s.band
-        assert np.max(np.abs(result.y - result.y[0])) > 0.1 * s.band  # and it did move
+        assert np.max(result.y - result.y[0]) > 0.8 * s.travel  # and it did move, both ways
+        assert np.min(result.y - result.y[0]) < -0.8 * s.travel
         assert set(np.unique(result.excitation)) == {-s.amplitude, s.amplitude}
+        # the triangle: +-travel at speed, starting upwards from the start
+        assert s.travel - s.speed * DT <= np.max(np.abs(result.reference)) <= s.travel
+        assert np.max(np.abs(np.diff(result.reference))) == pytest.approx(s.speed * DT, rel=1e-6)
+        assert result.reference[1] > 0.0
         # u is what the plant got: excitation plus the position feedback (kd = 0 by default)
-        assert result.u == pytest.approx(result.excitation - s.kp * (result.y - result.y[0]), abs=1e-4)
+        feedback = s.kp * (result.reference - (result.y - result.y[0]))
+        assert result.u == pytest.approx(result.excitation + feedback, abs=1e-4)
 
 
-def test_physical_friction_poles_within_a_few_percent(physical: idm.Identification) -> None:
-    # Stick-slip friction (0.3 A) is no LTI effect: the fit reads it as a slightly leaky integrator
-    # (about 0.987) and a slightly faster mechanical pole (about 0.840), with a lower gain.
-    result = physical
-    assert result.poles.real == pytest.approx(TRUE_POLES, rel=0.03)
-    assert result.fit_percent > 80.0
+def test_frictionless_motor_has_no_friction(frictionless: idm.Identification) -> None:
+    assert abs(frictionless.friction.coulomb_A) < 1e-3 and abs(frictionless.friction.offset_A) < 1e-3
+    assert frictionless.friction.breakaway_A is None
 
 
-def test_a_poor_fit_says_what_to_try(physical: idm.Identification) -> None:
-    assert physical.fit_percent >= idm.POOR_FIT_PERCENT  # the motor with its friction still fits well
+def test_a_poor_fit_says_what_to_change(physical: idm.Identification) -> None:
+    assert physical.fit_percent >= idm.POOR_FIT_PERCENT  # the motor with its friction fits well
     assert idm.poor_fit_warning(physical) is None
     poor = replace(physical, fit_percent=60.04, nrmse=0.3996)
-    warning = idm.poor_fit_warning(poor)
-    assert warning is not None and warning.startswith("the model fits the validation data to 60.0 % only: friction")
+    assert idm.poor_fit_warning(poor) == (
+        "the model fits the validation data to 60.0 % only (friction term included): try another --order, a "
+        "shorter --clock to excite a resonance, a larger --amplitude against unmodelled forces (cogging), or a "
+        "longer --duration"
+    )
+    reversing = replace(physical, used_fraction=0.12)
+    assert idm.poor_fit_warning(reversing) == (
+        "only 12 % of the samples moved one way steadily (friction's sign known): the excitation reverses the "
+        "axis along the ramps; lower --amplitude, or raise --speed or --kp"
+    )
+
+
+def test_an_experiment_that_never_moves_one_way_is_refused(fmu: Path) -> None:
+    settings = idm.IdentifySettings(travel=0.0, amplitude=0.2, clock=0.01, kp=300.0)
+    with pytest.raises(idm.IdentifyError, match=r"^not enough one-direction motion: \d+ usable estimation samples"):
+        idm.identify(fmu, MAPPING, settings=settings)
 
 
 def test_integrator_setting_puts_a_pole_at_one(fmu: Path) -> None:
     settings = idm.IdentifySettings(integrator=True, duration=10.0)
     result = idm.identify(fmu, MAPPING, parameters={"friction_model": "off"}, settings=settings)
+    assert result.evidence.integrator and result.evidence.decided_by == "override"
     assert result.poles.real[0] == pytest.approx(1.0, abs=1e-12)
     assert result.poles.real == pytest.approx(TRUE_POLES, rel=0.01)
     assert result.dc_gain_kind == "velocity"
     assert result.dc_gain == pytest.approx(VELOCITY_GAIN, rel=0.01)
     assert result.fit_percent > 95.0
+
+
+def test_no_integrator_setting_leaves_the_poles_free(fmu: Path, frictionless: idm.Identification) -> None:
+    result = idm.identify(
+        fmu, MAPPING, parameters={"friction_model": "off"}, settings=idm.IdentifySettings(integrator=False)
+    )
+    assert not result.evidence.integrator and result.evidence.decided_by == "override"
+    assert result.dc_gain_kind == "static"
+    assert result.poles[0] == frictionless.evidence.free_pole  # the free fit the decision looked at
+    assert frictionless.evidence.integrator and frictionless.evidence.decided_by == "data"
 
 
 def test_same_seed_same_experiment_other_seed_other(fmu: Path, frictionless: idm.Identification) -> None:
@@ -149,9 +188,11 @@ def test_same_seed_same_experiment_other_seed_other(fmu: Path, frictionless: idm
 
 
 def test_leaving_the_band_stops_the_experiment(fmu: Path) -> None:
-    settings = idm.IdentifySettings(band=0.005)
+    settings = idm.IdentifySettings(band=0.055)  # the triangle goes to +-0.05 m and the axis overshoots it
     with pytest.raises(
-        idm.ExperimentError, match=r"^the axis left the position band 0 \+- 0\.005 m at t = \d+\.\d\d s"
+        idm.ExperimentError,
+        match=r"^the axis left the position band 0 \+- 0\.055 m at t = \d+\.\d\d s \(position \S+ m\): lower the "
+        r"amplitude, the travel or the speed, or raise kp, the stabilising feedback gain$",
     ) as info:
         idm.identify(fmu, MAPPING, parameters={"friction_model": "off"}, settings=settings)
     assert "\n" not in str(info.value)
@@ -185,7 +226,13 @@ def test_identify_errors(fmu: Path, kwargs: dict, message: str) -> None:
         (dict(kp="20"), r"^settings\.kp: expected a finite number but found '20'$"),
         (dict(seed=1.5), r"^settings\.seed: expected an integer >= 0"),
         (dict(validation_fraction=1.0), r"^settings\.validation_fraction: expected a fraction in \(0, 1\)"),
-        (dict(integrator=1), r"^settings\.integrator: expected true or false but found 1$"),
+        (
+            dict(integrator=1),
+            r"^settings\.integrator: expected true, false or none \(decided from the data\) but found 1$",
+        ),
+        (dict(speed=0.0), r"^settings\.speed: expected a positive number but found 0\.0$"),
+        (dict(travel=0.1), r"^settings\.travel: expected a number >= 0 and below the band \(0\.1 m\) but found 0\.1$"),
+        (dict(travel=-0.01), r"^settings\.travel: expected a number >= 0"),
     ],
 )
 def test_settings_are_validated(change: dict, message: str) -> None:
@@ -237,8 +284,20 @@ def test_model_file_round_trip_is_exact(tmp_path: Path, physical: idm.Identifica
     assert info["fit_percent"] == physical.fit_percent
     assert info["dc_gain"] == physical.dc_gain and info["dc_gain_kind"] == physical.dc_gain_kind
     assert info["settings"]["kp"] == physical.settings.kp
+    assert (
+        info["settings"]["travel"] == physical.settings.travel and info["settings"]["speed"] == physical.settings.speed
+    )
+    assert "integrator" not in info["settings"]  # None: decided from the data, said in [identification.integrator]
+    assert info["integrator"] == {"integrator": True, "decided_by": "data", "reason": physical.evidence.reason()}
     assert info["parameters"] == {"friction_model": "physical"}
     assert "date" in info
+    friction = data["friction"]
+    assert friction == {
+        "coulomb_A": physical.friction.coulomb_A,
+        "offset_A": physical.friction.offset_A,
+        "breakaway_A": physical.friction.breakaway_A,
+    }
+    assert idm.read_friction(path) == physical.friction
 
 
 def test_model_table_has_the_keys_of_a_scenarios_controller_model(tmp_path: Path, physical: idm.Identification) -> None:
@@ -246,7 +305,7 @@ def test_model_table_has_the_keys_of_a_scenarios_controller_model(tmp_path: Path
 
     path = idm.write_model(tmp_path / "m.toml", physical)
     data = tomllib.loads(path.read_text())
-    assert set(data["model"]) == {"dt", "A", "B", "C"}
+    assert set(data["model"]) == {"dt", "A", "B", "C"}  # [friction] is a table of its own, which load_model ignores
     assert set(data["model"]) <= {f.name for f in fields(scenario.ModelSpec)}
     model = scenario.load_model(path)  # what `[controller.model] file = ...` reads
     assert np.array_equal(np.array(model.A), physical.model.A)
@@ -312,3 +371,27 @@ def test_read_model_file_errors(tmp_path: Path, text: str | None, message: str) 
         idm.read_model(path)
     assert "\n" not in str(info.value)
     assert isinstance(info.value, ValueError)
+
+
+def test_read_friction_without_the_table_is_none(tmp_path: Path) -> None:
+    path = tmp_path / "m.toml"
+    path.write_text("[model]\n" + "".join(f"{k} = {v}\n" for k, v in GOOD.items()))
+    assert idm.read_friction(path) is None
+    path.write_text(path.read_text() + "[friction]\ncoulomb_A = 0.3\n")
+    assert idm.read_friction(path) == idm.Friction(coulomb_A=0.3, offset_A=0.0, breakaway_A=None)
+
+
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ("offset_A = 0.0", r"/m\.toml: friction: missing key 'coulomb_A'$"),
+        ('coulomb_A = "0.3 A"', r"/m\.toml: friction\.coulomb_A: expected a finite number of amperes, found '0\.3 A'$"),
+        ("coulomb_A = 0.3\nbreakaway_A = nan", r"/m\.toml: friction\.breakaway_A: expected a finite number of amperes"),
+        ("coulomb_A = 0.3\nstatic = 0.4", r"/m\.toml: friction\.static: unknown key, expected coulomb_A, offset_A"),
+    ],
+)
+def test_read_friction_errors_name_the_key(tmp_path: Path, table: str, message: str) -> None:
+    path = tmp_path / "m.toml"
+    path.write_text("[model]\n" + "".join(f"{k} = {v}\n" for k, v in GOOD.items()) + "[friction]\n" + table + "\n")
+    with pytest.raises(idm.ModelFileError, match=message):
+        idm.read_friction(path)
