@@ -9,19 +9,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import controller as ctl
 from cosim import identify as idm
 from cosim import master, scenario
 from cosim.fmu import Mapping
 from tests.cosim.plants import build_carriage
+from tests.cosim.test_flexible import B1, B2, KF, exact_poles
 
 DT = 0.01
 # The linear motor (docs/conventions.md §2, models/linear_motor/README.md)
 MOTOR = dict(m=5.0, b=92.5, kf=20.93, coulomb=0.30)
-# The flexible axis's defaults (models/flexible_axis/README.md)
-M1, M2, K, C, B1, B2, KF = 3.0, 2.0, 1e4, 2.0, 30.0, 1.0, 20.0
 # The carriage (tests/cosim/plants/carriage.py): its defaults, friction on
 CARRIAGE = dict(m=4.0, b=80.0, kt=18.0, coulomb_force=5.0)
 CARRIAGE_VARIABLES = [
@@ -45,18 +43,6 @@ def rigid_zoh(m: float, b: float, gain: float) -> ctl.LTIModel:
 def write_lti(path: Path, model: ctl.LTIModel) -> Path:
     path.write_text(f"[model]\ndt = {DT}\nA = {model.A.tolist()}\nB = {model.B.tolist()}\nC = {model.C.tolist()}\n")
     return path
-
-
-def flexible_poles() -> np.ndarray:
-    A = np.array(
-        [
-            [0, 1, 0, 0],
-            [-K / M1, -(B1 + C) / M1, K / M1, C / M1],
-            [0, 0, 0, 1],
-            [K / M2, C / M2, -K / M2, -(B2 + C) / M2],
-        ]
-    )
-    return np.linalg.eigvals(expm(A * DT))
 
 
 def assert_integrating_poles(found: idm.Identification, others: np.ndarray) -> None:
@@ -116,7 +102,7 @@ def test_the_motor_with_its_stick_slip_friction_and_cogging(motor: idm.Identific
 
 
 def test_the_flexible_axis_with_motor_stick_slip(flexible: idm.Identification) -> None:
-    true = flexible_poles()
+    true = exact_poles()  # of the flexible axis with its defaults
     assert_integrating_poles(flexible, [p for p in true if abs(p - 1.0) > 1e-6])
     assert flexible.dc_gain == pytest.approx(KF / (B1 + B2), rel=0.02)  # 0.645 m/s per A
     resonance = [p for p in flexible.poles if p.imag > 0][0]
