@@ -144,6 +144,8 @@ class Identification:
             "fit_percent": self.fit_percent,
             "nrmse": self.nrmse,
             "used_fraction": self.used_fraction,
+            "max_excursion_m": float(np.max(np.abs(self.y - self.y[0]))),
+            "peak_current_A": float(np.max(np.abs(self.u))),
             "friction": {"coulomb_A": f.coulomb_A, "breakaway_A": f.breakaway_A, "offset_A": f.offset_A},
             "integrator": {
                 "integrator": e.integrator,

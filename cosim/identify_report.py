@@ -18,7 +18,7 @@ def identification_rows(result: Identification) -> list[tuple[str, str]]:
     experiment = (
         f"triangle +-{s.travel * 1e3:.4g} mm at {s.speed:g} m/s, PRBS +-{s.amplitude:g} A (clock {s.clock:g} s), "
         f"kp {s.kp:g} A/m, {s.duration:g} s, band +-{s.band * 1e3:.4g} mm; moved "
-        f"{abs(result.y - result.y[0]).max() * 1e3:.3g} mm at most"
+        f"{abs(result.y - result.y[0]).max() * 1e3:.3g} mm at most, peak current {abs(result.u).max():.3g} A"
     )
     breakaway = "not seen" if f.breakaway_A is None else f"{f.breakaway_A:.4g} A (largest current held at standstill)"
     return [

@@ -100,6 +100,10 @@ def test_identify_reports_the_friction_and_the_integrator_evidence(runner, tmp_p
         "triangle +-50 mm at 0.4 m/s, PRBS +-1.5 A (clock 0.1 s), kp 30 A/m, 20 s, band"
     )
     assert re.match(r"\d+\.\d\d % \(NRMSE \S+\), friction included", rows["fit on validation data"])
+    found = json.loads(identify_motor(runner, tmp_path / "j.toml", "--json", friction="physical").stdout)
+    assert f"moved {found['max_excursion_m'] * 1e3:.3g} mm at most, peak current {found['peak_current_A']:.3g} A" in (
+        " ".join(line.split("│")[2].strip() for line in shown.stdout.splitlines() if "│" in line)
+    )
     assert rows["integrator"].startswith("integrator (from the data): free pole ")
     forced = identify_motor(runner, tmp_path / "n.toml", "--no-integrator", "--json", friction="physical")
     found = json.loads(forced.stdout)
@@ -125,3 +129,28 @@ def test_identify_errors(runner, tmp_path):  # noqa: F811
     result = invoke(runner, "identify", fmu, "--input", "u", "--output", "position", *still)
     assert result.exit_code == 2
     assert result.stderr.startswith("Error: not enough one-direction motion: ")
+
+
+@pytest.fixture(scope="module")
+def carriage_fmu(tmp_path_factory):
+    from tests.cosim.plants import build_carriage
+
+    return build_carriage(tmp_path_factory.mktemp("carriage"))
+
+
+def test_the_readme_walk_through_on_an_axis_with_its_friction_on(runner, tmp_path, carriage_fmu):  # noqa: F811
+    """README "Bring your own FMU": inspect, identify, run, on an FMU that is not ours (pythonfmu, its
+    own names, Coulomb friction on, no parameter touched), tuned for a rigid axis with N_min = n."""
+    fmu, model = str(carriage_fmu), str(tmp_path / "my_axis.toml")
+    shown = invoke(runner, "inspect", fmu)
+    assert shown.exit_code == 0 and "x_carriage" in shown.stdout and "iq" in shown.stdout
+    found = invoke(runner, "identify", fmu, "--input", "iq", "--output", "x_carriage", "-o", model)
+    assert found.exit_code == 0 and found.stderr == "", found.stderr
+    tuning = ["--set", "controller.by_kind.offset-free-eompc.n_min=2"]
+    tuning += ["--set", "controller.by_kind.offset-free-eompc.estimator.bandwidth_hz=6.0"]
+    args = ["run", "--fmu", fmu, "--input", "iq", "--output", "x_carriage", "--model", model, "--no-logs", "--json"]
+    run = invoke(runner, *args, *tuning)
+    assert run.exit_code == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["rms_error_m"] <= 1.5e-6  # 1.31 um; 51.6 um with the motor's own N_min = 4
+    assert abs(summary["moves"][0]["error_at_arrival_m"]) <= 50e-6
