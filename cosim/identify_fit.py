@@ -249,6 +249,11 @@ def fit_axis(
     from_data = abs(1.0 - pole) <= max(3.0 * std, dt / record) or fits_as_well
     chosen = from_data if integrator is None else integrator
     model, friction, nrmse, y_sim = candidates[chosen]
+    if not math.isfinite(nrmse):
+        raise InputError(
+            "not enough one-direction motion in the held-out data to check the model on (raise the speed or kp, "
+            "lower the amplitude, or a longer duration)"
+        )
     evidence = IntegratorEvidence(
         free_pole=pole,
         free_pole_std=std,

@@ -14,6 +14,7 @@ import scipy.signal
 
 import controller as ctl
 from cosim import identify as idm
+from cosim.errors import InputError
 from cosim.fmu import Mapping
 
 MAPPING = Mapping("u", "position", velocity=None, disturbance=None)
@@ -395,3 +396,15 @@ def test_read_friction_errors_name_the_key(tmp_path: Path, table: str, message: 
     path.write_text("[model]\n" + "".join(f"{k} = {v}\n" for k, v in GOOD.items()) + "[friction]\n" + table + "\n")
     with pytest.raises(idm.ModelFileError, match=message):
         idm.read_friction(path)
+
+
+def test_a_held_out_record_without_one_direction_motion_is_refused() -> None:
+    from cosim.identify_fit import fit_axis
+
+    rng = np.random.default_rng(1)
+    u = rng.choice([-1.0, 1.0], 400) + 2.0  # always pushing forwards ...
+    _, y, _ = scipy.signal.dlsim((ctl.PAPER_MODEL.A, ctl.PAPER_MODEL.B, ctl.PAPER_MODEL.C, ctl.PAPER_MODEL.D, DT), u)
+    y = np.concatenate((y[:, 0], np.full(100, y[-1, 0])))  # ... then standing still for the held-out part
+    u = np.concatenate((u, np.zeros(100)))
+    with pytest.raises(InputError, match=r"^not enough one-direction motion in the held-out data to check the model"):
+        fit_axis(u, y, order=2, dt=DT, n_est=400, min_step=1e-6, still_step=1e-9)
