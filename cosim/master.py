@@ -9,12 +9,11 @@ record, step. The master opens the recorders the scenario (or `logs`) asks for t
 from __future__ import annotations
 
 import math
+import os
 import pickle
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from contextlib import AbstractContextManager, contextmanager, nullcontext
+from collections.abc import Callable, Iterable, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -24,7 +23,9 @@ import numpy as np
 
 import controller as ctl
 from cosim import fmu as fmu_mod
+from cosim import interrupts
 from cosim.errors import FailureError
+from cosim.interrupts import StopRequest as _StopRequest
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario
 from cosim.signals import RunInfo, Signals
@@ -51,9 +52,11 @@ _ARRAYS = (
 class RunFailed(FailureError):
     """A run that stopped before its end; `summary` covers the samples done, logs are finalised."""
 
-    def __init__(self, message: str, summary: RunSummary) -> None:
+    def __init__(self, message: str, summary: RunSummary, exit_code: int | None = None) -> None:
         super().__init__(message)
         self.summary = summary
+        if exit_code is not None:  # stopped by a signal: 128 + its number
+            self.exit_code = exit_code
 
 
 @dataclass(frozen=True)
@@ -104,28 +107,33 @@ def run(
 ) -> RunResult:
     """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says).
     With a `session`, the FMU instance and the prepared controller are reused from earlier runs."""
-    kind = kind or scenario.controller.kind
-    controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
-    path = plant_path(scenario, fmu)
-    v = scenario.plant.variables
-    mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
-    plant_context: AbstractContextManager[fmu_mod.Plant]
-    if session is not None:
-        plant_context = nullcontext(session.plant(path, mapping, scenario.plant.parameters))
-    else:
-        plant_context = fmu_mod.Plant(path, mapping, scenario.plant.parameters)
-    prepared = _prepare(scenario, kind, controller, path, logs, out)
-    with plant_context as plant:
-        summary, closing_error = _execute(prepared, plant, progress)
-    if summary.status != "ok":
-        raise RunFailed(summary.error or "the run failed", summary)
-    if closing_error is not None:
-        raise RunFailed(f"the logs could not be finalised: {closing_error}", summary)
-    return RunResult(summary, prepared.arrays)
+    prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, session=session)
+    return result(prepared, execute(prepared, progress, session))
 
 
 @dataclass(frozen=True)
-class _Prepared:
+class Outcome:
+    """How the loop of one run ended: its summary, the first error in finalising the logs, and the
+    stop signal that ended it (None: it was not stopped by a signal)."""
+
+    summary: RunSummary
+    closing_error: str | None = None
+    signum: int | None = None
+
+
+def result(run: Prepared, outcome: Outcome) -> RunResult:
+    """The result of a run that ended well, else RunFailed (exit code 128 + signal when stopped by one)."""
+    summary = outcome.summary
+    code = None if outcome.signum is None else interrupts.exit_code(outcome.signum)
+    if summary.status != "ok":
+        raise RunFailed(summary.error or "the run failed", summary, exit_code=code)
+    if outcome.closing_error is not None:
+        raise RunFailed(f"the logs could not be finalised: {outcome.closing_error}", summary)
+    return RunResult(summary, run.arrays)
+
+
+@dataclass(frozen=True)
+class Prepared:
     """One run, prepared before its first sample: what the loop, the recorders and the summary need."""
 
     controller: ctl.Controller
@@ -137,11 +145,36 @@ class _Prepared:
     stem: Path | None  # the log files' stem; None: no logs
     info: RunInfo
     summary: SummaryInputs
+    plant: tuple[Path, fmu_mod.Mapping, dict[str, Any]]  # the FMU, its variables, its parameters
 
 
-def _prepare(
-    scenario: Scenario, kind: str, controller: ctl.Controller, path: Path, logs: Iterable[str] | None, out: Path | None
-) -> _Prepared:
+_Prepared = Prepared  # the loop's name for it
+
+Allocate = Callable[[int], dict[str, np.ndarray]]
+
+
+def nan_arrays(steps: int) -> dict[str, np.ndarray]:
+    """_ARRAYS, NaN-filled, for a run of `steps` samples."""
+    return {name: np.full(steps, np.nan) for name in _ARRAYS}
+
+
+def prepare(
+    scenario: Scenario,
+    *,
+    kind: str | None = None,
+    fmu: Path | None = None,
+    logs: Iterable[str] | None = None,
+    out: Path | None = None,
+    session: Session | None = None,
+    allocate: Allocate = nan_arrays,
+) -> Prepared:
+    """Everything before the FMU is opened: the controller, the FMU path, the logs' names, the arrays
+    (from `allocate(steps)`); an error here leaves nothing behind."""
+    kind = kind or scenario.controller.kind
+    controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
+    path = plant_path(scenario, fmu)
+    v = scenario.plant.variables
+    mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
     dt = controller.dt
     steps = int(round(scenario.duration / dt))
     settings = scenario.controller_for(kind).settings
@@ -150,11 +183,11 @@ def _prepare(
     log_paths = {k: log_file(stem, k) if stem is not None and k in kinds else None for k in ("rrd", "mcap")}
     log_paths["summary"] = log_file(stem, "json") if stem is not None else None
     moves = tuple(ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves)
-    return _Prepared(
+    return Prepared(
         controller=controller,
         moves=moves,
         noise=np.random.default_rng(scenario.noise.seed).normal(0.0, scenario.noise.std, steps),
-        arrays={name: np.full(steps, np.nan) for name in _ARRAYS},
+        arrays=allocate(steps),
         current_bounds=(settings.u_min, settings.u_max),
         log_kinds=kinds,
         stem=stem,
@@ -170,31 +203,56 @@ def _prepare(
             rms_window=scenario.summary.rms_window,
             logs=log_paths,
         ),
+        plant=(path, mapping, dict(scenario.plant.parameters)),
     )
 
 
-def _execute(run: _Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> tuple[RunSummary, str | None]:
-    """The loop, then the summary and the closed logs, whatever stopped the loop. Returns the summary
-    and the first error in finalising the logs."""
+def execute(run: Prepared, progress: Progress | None = None, session: Session | None = None) -> Outcome:
+    """Open the FMU (or reuse the session's), run the loop, finalise the logs: the outcome."""
+    path, mapping, parameters = run.plant
+    plant_context: AbstractContextManager[fmu_mod.Plant]
+    if session is not None:
+        plant_context = nullcontext(session.plant(path, mapping, parameters))
+    else:
+        plant_context = fmu_mod.Plant(path, mapping, parameters)
+    with plant_context as plant:
+        return _execute(run, plant, progress)
+
+
+def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> Outcome:
+    """The loop, then the summary and the closed logs, whatever stopped the loop."""
     recorders = open_recorders(run.log_kinds, run.stem, run.info) if run.stem is not None else []
     error = None
+    stop = _StopRequest()
     start = time.perf_counter()
     try:
-        with _StopRequest().installed() as stop:
+        with interrupts.handled(stop.handler):
             _loop(run, plant, recorders, progress, stop)
-    except KeyboardInterrupt:
-        error = f"interrupted at t = {_samples_done(run.arrays) * run.controller.dt:g} s"
+    except KeyboardInterrupt as exc:
+        stop.finalising = True
+        stop.signum = stop.signum or interrupts.signum_of(exc)
+        error = f"interrupted by {interrupts.signal_name(stop.signum)} at t = {_time_done(run):g} s"
     except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
         error = f"{exc}"
+    except OSError as exc:  # a full disk, a removed folder: the logs cannot be written
+        error = f"writing the logs failed at t = {_time_done(run):g} s: {exc}"
     except BaseException as exc:  # a bug: finalise the logs with what happened, then let it surface
         error = f"{type(exc).__name__}: {exc}"
         raise
     finally:
-        wall = time.perf_counter() - start
-        steps = run.noise.size if error is None else _samples_done(run.arrays)
-        summary = summarize(run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error)
-        closing_error = _finalise(recorders, summary)
-    return summary, closing_error
+        stop.finalising = True  # from here on stop signals are noted only: the end of the logs is written whole
+        with interrupts.handled(stop.handler):
+            wall = time.perf_counter() - start
+            steps = run.noise.size if error is None else _samples_done(run.arrays)
+            summary = summarize(run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error)
+            closing_error = _finalise(recorders, summary)
+    if error is None and stop.signum is not None:
+        raise interrupts.Interrupted(stop.signum)  # it arrived while the complete run was finalised
+    return Outcome(summary, closing_error, stop.signum if error is not None else None)
+
+
+def _time_done(run: Prepared) -> float:
+    return _samples_done(run.arrays) * run.controller.dt
 
 
 class Session:
@@ -244,29 +302,15 @@ def log_file(stem: Path, kind: str) -> str:
     return f"{stem}.{kind}"
 
 
-class _StopRequest:
-    """Ctrl-C becomes a request that the loop honours between samples, so that no recorder is cut off
-    in the middle of writing a batch; a second Ctrl-C interrupts at once."""
-
-    def __init__(self) -> None:
-        self.requested = False
-
-    @contextmanager
-    def installed(self) -> Iterator[_StopRequest]:
-        if threading.current_thread() is not threading.main_thread():
-            yield self  # signals reach the main thread only; nothing to install
-            return
-        previous = signal.getsignal(signal.SIGINT)
-
-        def handler(signum: int, frame: object) -> None:
-            self.requested = True
-            signal.signal(signal.SIGINT, previous)
-
-        signal.signal(signal.SIGINT, handler)
-        try:
-            yield self
-        finally:
-            signal.signal(signal.SIGINT, previous)
+def write_atomically(path: Path, text: str) -> None:
+    """`text` to `path` through a temporary file renamed over it: `path` is whole or absent, never cut."""
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        partial.write_text(text, encoding="utf-8")
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
 
 
 def _samples_done(arrays: dict[str, np.ndarray]) -> int:
@@ -281,9 +325,9 @@ def _finalise(recorders: Sequence[Recorder], summary: RunSummary) -> str | None:
     path = summary.logs.get("summary")
     if path is not None:
         try:
-            summary.write_json(Path(path))
+            write_atomically(Path(path), summary.to_json() + "\n")
         except OSError as exc:
-            first = f"{path}: {exc}"
+            first = f"the summary {path} could not be written: {exc}"
     for recorder in recorders:
         try:
             recorder.close(summary=summary.to_dict(), error=summary.error)

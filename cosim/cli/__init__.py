@@ -1,9 +1,10 @@
 """The `cosim` command line: a thin layer that parses, calls one library function, and reports.
 
 Errors are one line `Error: ...` on stderr with the exit code of `cosim.errors` (CosimError.exit_code:
-2 for bad input such as usage, a scenario or an FMU file, 1 for a run that fails); `--debug` shows the
-traceback instead. The commands are in `simulate` (run, compare, sweep), `plant` (build, inspect,
-identify) and `files` (view, scenario).
+2 for bad input such as usage, a scenario or an FMU file, 1 for a run that fails, 128 + the signal for
+work stopped by SIGINT, SIGTERM or SIGHUP: 130, 143, 129); `--debug` shows the traceback instead.
+The commands are in `simulate` (run, compare, sweep), `plant` (build, inspect, identify),
+`files` (view, scenario) and `repair`.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from typing import Any, NoReturn
 
 import click
 
-from cosim.cli import files, plant, simulate
+from cosim import interrupts
+from cosim.cli import files, plant, repair, simulate
 from cosim.cli.common import UsageFailure
 from cosim.errors import EXIT_BAD_INPUT, EXIT_FAILED, CosimError
 
@@ -58,9 +60,8 @@ class _Group(click.Group):
         debug = "--debug" in (sys.argv[1:] if args is None else args)
         try:
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click.Abort:
-            click.echo("Error: interrupted", err=True)
-            sys.exit(1)
+        except click.Abort as exc:  # click's form of a KeyboardInterrupt (a stop signal, cosim.interrupts)
+            _interrupted(exc)
         except click.ClickException as exc:
             click.echo(f"Error: {exc.format_message()}", err=True)
             sys.exit(2 if isinstance(exc, click.UsageError) else exc.exit_code)
@@ -71,6 +72,12 @@ class _Group(click.Group):
             _fail(exc, error_code)
         # not standalone, click returns the code of an Exit (0 after --help) instead of exiting
         sys.exit(code if isinstance(code, int) else 0)
+
+
+def _interrupted(exc: BaseException) -> NoReturn:
+    signum = interrupts.signum_of(exc)
+    click.echo(f"Error: interrupted by {interrupts.signal_name(signum)}", err=True)
+    sys.exit(interrupts.exit_code(signum))
 
 
 def _fail(exc: Exception, code: int) -> NoReturn:
@@ -107,9 +114,13 @@ for _command in (
     plant.inspect,
     files.view,
     files.scenario,
+    repair.repair,
 ):
     cli.add_command(_command)
 
 
 def main() -> None:
-    cli()
+    try:
+        cli()
+    except KeyboardInterrupt as exc:  # outside the command (while reporting an error, say)
+        _interrupted(exc)

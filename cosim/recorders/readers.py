@@ -2,8 +2,8 @@
 
 Both readers return `t` in ascending order, rounded to the nanosecond as both logs store it, and
 the other fields as float64 (NaN where a signal was absent). Both also read files whose writer died
-mid-run (no footer): the .rrd is streamed chunk by chunk, the .mcap record by record up to the last
-complete chunk.
+mid-run (no footer, perhaps cut in the middle of a record): the .rrd is streamed chunk by chunk up to
+its last complete frame, the .mcap record by record up to the last complete chunk.
 """
 
 from __future__ import annotations
@@ -58,10 +58,16 @@ def _assemble(
 
 
 def _rrd_chunks(path: Path) -> list[Chunk]:
-    """All chunks of a .rrd file, streamed: also a file without footer (its writer died)."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="RRD file has no footer")  # streaming handles it
-        return RrdReader(path).stream().to_chunks()
+    """All chunks of a .rrd file, streamed: also a file without footer (its writer died), or cut off
+    in the middle of a frame (its complete frames)."""
+    from cosim.recorders.repair import readable_rrd
+
+    def chunks(complete: Path) -> list[Chunk]:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="RRD file has no footer")  # streaming handles it
+            return RrdReader(complete).stream().to_chunks()
+
+    return readable_rrd(path, chunks)
 
 
 def read_rrd(path: Path) -> dict[str, np.ndarray]:

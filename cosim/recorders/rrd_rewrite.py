@@ -98,11 +98,12 @@ class _Group:
         self.last_time = last_time
 
 
-def write_indexed(path: Path, recording_id: str) -> None:
+def write_indexed(path: Path, recording_id: str, target: Path | None = None) -> None:
     """Write the footer-less recording `path` again, with the RRD footer and merged chunks
-    (`ChunkMerger`), and the default blueprint; the new file replaces `path` once complete, so a
-    failure leaves the readable file without footer."""
-    partial = path.with_name(f".{path.name}.indexing")
+    (`ChunkMerger`), and the default blueprint; the new file replaces `target` (default: `path`) once
+    complete, so a failure leaves the readable file without footer."""
+    target = path if target is None else target
+    partial = target.with_name(f".{target.name}.indexing")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
     try:
         rec.save(partial, default_blueprint=default_blueprint())
@@ -114,7 +115,7 @@ def write_indexed(path: Path, recording_id: str) -> None:
         merger.finish()
         rec.flush()
         rec.disconnect()
-        os.replace(partial, path)
+        os.replace(partial, target)
     except BaseException:
         rec.disconnect()
         partial.unlink(missing_ok=True)

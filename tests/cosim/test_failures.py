@@ -2,16 +2,11 @@
 
 The FMU is the real one. To make it fail mid-run, the controller is wrapped so that from t = 1 s it
 asks for a NaN current, which the FMU refuses with fmi2Error; a NaN output is injected into the
-buffer the real fmi2GetReal call fills; the interrupt is a real SIGINT to a `cosim run` process.
+buffer the real fmi2GetReal call fills; signals and crashes are in test_faults.py.
 """
 
 import json
 import math
-import os
-import signal
-import subprocess
-import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -86,34 +81,6 @@ def test_nan_output(tmp_path, monkeypatch):
         master.run(scenario.load("motor"), out=tmp_path / "nan")
     assert str(info.value) == "linear_motor.fmu: output 'position' is nan at t = 1 s"
     check_logs_up_to(info.value.summary, FAIL_AT)
-
-
-def test_interrupt_keeps_the_logs(tmp_path):
-    stem = tmp_path / "interrupted"
-    env = dict(os.environ, COSIM_PROGRESS="0")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "cosim", "run", "--set", "duration=3600.0", "--out", str(stem)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    deadline = time.monotonic() + 60
-    while not stem.with_suffix(".mcap").exists() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    time.sleep(2.0)  # let it run a few simulated seconds
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1, err
-    lines = err.strip().splitlines()
-    assert lines[0].startswith("Error: interrupted at t = ")
-    assert lines[1].startswith("Logs up to the failure: ")
-    assert "Traceback" not in err
-    t_stop = float(lines[0].removeprefix("Error: interrupted at t = ").removesuffix(" s"))
-    assert t_stop > 1.0
-    mcap, rrd = read_mcap(stem.with_suffix(".mcap")), read_rrd(stem.with_suffix(".rrd"))
-    assert mcap["t"].size == rrd["t"].size == round(t_stop / 0.01)
-    assert read_mcap_summary(stem.with_suffix(".mcap"))["error"] == lines[0].removeprefix("Error: ")
 
 
 def test_a_recorder_failing_to_close_costs_the_others_nothing(tmp_path, monkeypatch):

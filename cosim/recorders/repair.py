@@ -1,0 +1,210 @@
+"""Logs whose writer died (SIGKILL, a crash, a power loss, a full disk) made whole again.
+
+Such a .rrd has no RRD footer and may end in the middle of a frame; such an .mcap has no summary
+section (the `mcap` package's `make_reader` cannot open it) and may end in the middle of a chunk.
+`repair` keeps every complete record (an .rrd frame, an .mcap chunk with a valid CRC: every sample
+that was written whole) and writes the file again with its footer or summary, through a temporary
+file renamed over the original. A file that is already complete is left as it is.
+
+    cosim repair logs/motor-offset-free-eompc-20250101-120000-000.rrd logs/...mcap
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO, TypeVar
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import Writer
+
+from cosim.recorders.readers import LogReadError
+
+# RRD: a 12-byte stream header ("RRF2", version, options), then frames of (kind: u64, length: u64,
+# payload); kind 0 ends the stream (its payload the footer's manifest), after which comes a 32-byte
+# trailer ending in "RRF2FOOT" and the footer version.
+_RRD_MAGIC = b"RRF2"
+_RRD_HEADER = 12
+_FRAME = struct.Struct("<QQ")
+_RRD_KINDS = (1, 2, 3)  # SetStoreInfo, ArrowMsg, BlueprintActivationCommand
+_RRD_TRAILER_MAGIC = b"RRF2FOOT"
+T = TypeVar("T")
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass(frozen=True)
+class Repaired:
+    path: Path
+    changed: bool  # False: the file was complete already
+    kept_bytes: int  # of the original file: the complete records
+    dropped_bytes: int  # the cut-off tail
+
+    def describe(self) -> str:
+        if not self.changed:
+            return f"{self.path}: complete, left as it is"
+        return f"{self.path}: repaired, kept {self.kept_bytes} bytes of complete records, dropped {self.dropped_bytes}"
+
+
+def repair(path: Path) -> Repaired:
+    """Repair one .rrd or .mcap log (by its suffix); LogReadError when it is neither or unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise LogReadError(f"{path}: no such log file")
+    if path.suffix == ".rrd":
+        return repair_rrd(path)
+    if path.suffix == ".mcap":
+        return repair_mcap(path)
+    raise LogReadError(f"{path}: expected a .rrd or .mcap log")
+
+
+# -- RRD ---------------------------------------------------------------------------------------------
+
+
+def rrd_complete_prefix(path: Path) -> tuple[int, bool]:
+    """The length of the part of a .rrd made of whole frames, and whether the file is complete (ends
+    with its footer)."""
+    size = path.stat().st_size
+    with open(path, "rb") as stream:
+        header = stream.read(_RRD_HEADER)
+        if len(header) < _RRD_HEADER or not header.startswith(_RRD_MAGIC):
+            raise LogReadError(f"{path}: not a Rerun recording (no RRF2 header)")
+        end = _RRD_HEADER
+        while end + _FRAME.size <= size:
+            stream.seek(end)
+            kind, length = _FRAME.unpack(stream.read(_FRAME.size))
+            if kind == 0:  # the end of the stream: a footer must follow
+                trailer = end + _FRAME.size + length
+                stream.seek(max(0, size - 12))
+                complete = trailer <= size - 12 and stream.read(8) == _RRD_TRAILER_MAGIC
+                return end, complete
+            if kind not in _RRD_KINDS or end + _FRAME.size + length > size:
+                break  # cut off, or garbage after a power loss
+            end += _FRAME.size + length
+    return end, False
+
+
+def _copy_prefix(source: Path, length: int, dest: BinaryIO) -> None:
+    with open(source, "rb") as stream:
+        remaining = length
+        while remaining > 0 and (block := stream.read(min(remaining, 1 << 20))):
+            dest.write(block)
+            remaining -= len(block)
+    dest.flush()
+
+
+def readable_rrd(path: Path, reader: Callable[[Path], T]) -> T:
+    """`reader(path)` on the complete frames of a .rrd (a copy in TMPDIR, removed after, when the file
+    ends in the middle of a frame)."""
+    end, complete = rrd_complete_prefix(path)
+    if complete or end == path.stat().st_size:
+        return reader(path)
+    with tempfile.TemporaryDirectory(prefix="cosim-read-") as folder:
+        copy = Path(folder) / path.name
+        with open(copy, "wb") as dest:
+            _copy_prefix(path, end, dest)
+        return reader(copy)
+
+
+def repair_rrd(path: Path) -> Repaired:
+    from rerun.chunk import RrdReader
+
+    from cosim.recorders.rrd_rewrite import write_indexed
+
+    size = path.stat().st_size
+    end, complete = rrd_complete_prefix(path)
+    if complete:
+        return Repaired(path, False, size, 0)
+    with tempfile.TemporaryDirectory(prefix="cosim-repair-") as folder:
+        prefix = Path(folder) / path.name
+        with open(prefix, "wb") as dest:
+            _copy_prefix(path, end, dest)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="RRD file has no footer")
+            stores = [s for s in RrdReader(prefix).recordings() if s.kind == "recording"]
+        if not stores:
+            raise LogReadError(f"{path}: no recording in the complete part ({end} of {size} bytes)")
+        write_indexed(prefix, stores[0].recording_id, target=path)
+    return Repaired(path, True, end, size - end)
+
+
+# -- MCAP --------------------------------------------------------------------------------------------
+
+
+def _mcap_has_summary(path: Path) -> bool:
+    with open(path, "rb") as stream:
+        try:
+            return make_reader(stream).get_summary() is not None
+        except (McapError, EOFError, ValueError, OSError, struct.error):
+            return False
+
+
+def repair_mcap(path: Path) -> Repaired:
+    size = path.stat().st_size
+    with open(path, "rb") as stream:
+        if stream.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+            raise LogReadError(f"{path}: not an MCAP file (no MCAP magic)")
+    if _mcap_has_summary(path):
+        return Repaired(path, False, size, 0)
+    partial = path.with_name(f".{path.name}.repairing")
+    try:
+        with open(path, "rb") as source, open(partial, "wb") as dest:
+            kept = _copy_mcap(source, dest, path)
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    return Repaired(path, True, kept, size - kept)
+
+
+def _copy_mcap(source: BinaryIO, dest: BinaryIO, path: Path) -> int:
+    """Every complete record of `source` written to `dest` with a summary; the bytes of `source` kept.
+    A run cut off has no /summary message: one saying so is added."""
+    writer = Writer(dest)
+    writer.start(profile="", library="cosim repair (mcap-python)")
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    topics: dict[int, str] = {}
+    last_time, plans, has_summary, kept = 0, 0, False, 0
+    reader = StreamReader(source, validate_crcs=True, skip_magic=False)
+    try:
+        for record in reader.records:
+            if isinstance(record, Schema):
+                schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+            elif isinstance(record, Channel):
+                channels[record.id] = writer.register_channel(
+                    record.topic, record.message_encoding, schemas.get(record.schema_id, 0), record.metadata
+                )
+                topics[record.id] = record.topic
+            elif isinstance(record, Message) and record.channel_id in channels:
+                writer.add_message(channels[record.channel_id], record.log_time, record.data, record.publish_time)
+                last_time = max(last_time, record.log_time)
+                plans += topics[record.channel_id] == "/plan"
+                has_summary = has_summary or topics[record.channel_id] == "/summary"
+            elif isinstance(record, Metadata):
+                writer.add_metadata(record.name, record.metadata)
+            kept = source.tell()
+    except (McapError, EOFError, ValueError, OSError, struct.error):
+        pass  # cut off: what was read is kept
+    if not channels:
+        raise LogReadError(f"{path}: no complete record to keep")
+    summary_channel = next((new for old, new in channels.items() if topics[old] == "/summary"), None)
+    if not has_summary and summary_channel is not None:
+        t = last_time / 1e9
+        note = {
+            "timestamp": {"sec": last_time // 1_000_000_000, "nsec": last_time % 1_000_000_000},
+            "summary": None,
+            "error": f"the log was cut off after t = {t:g} s (repaired by cosim repair)",
+            "samples": plans,
+        }
+        writer.add_message(summary_channel, last_time, json.dumps(note).encode(), last_time)
+    writer.finish()  # type: ignore[no-untyped-call]  # the mcap package leaves it untyped
+    return kept
