@@ -19,13 +19,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
-from cosim.errors import FailureError, InputError
+from cosim.errors import FailureError
+from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract
 
 if TYPE_CHECKING:
     from cosim.scenario import Scenario
+
+__all__ = ["FmuFileError", "Mapping", "Outputs", "Plant", "PlantError", "describe", "map_variables", "unit_of"]
 
 STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
@@ -35,10 +37,6 @@ ROLE_UNITS = {"input": "A", "position": "m", "velocity": "m/s", "disturbance": "
 
 class PlantError(FailureError):
     """The FMU failed during a run (a bad status, a NaN output)."""
-
-
-class FmuFileError(InputError):
-    """The file is not a usable co-simulation FMU, or its variables do not fit the mapping."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,20 +73,6 @@ class Outputs:
     position: float
     velocity: float  # NaN when the FMU has no velocity output
     disturbance: float  # NaN when the FMU has no disturbance output
-
-
-def describe(path: Path) -> Any:
-    """The model description of an FMU file, or a one-line FmuFileError saying what is wrong."""
-    path = Path(path)
-    if not path.exists():
-        raise FmuFileError(f"FMU {str(path)!r} does not exist")
-    if path.is_dir():
-        raise FmuFileError(f"FMU {str(path)!r} is a folder, expected an .fmu file")
-    try:
-        return read_model_description(str(path), validate=False)
-    except Exception as exc:  # fmpy raises plain Exceptions, zipfile and lxml their own
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise FmuFileError(f"{str(path)!r} is not an FMU: {reason}") from None
 
 
 _REAL_TYPES = ("Real", "Float64", "Float32")
@@ -136,6 +120,7 @@ class Plant:
         self._index_disturbance = roles.index("disturbance") if "disturbance" in roles else None
         self._out_vrs = [self._resolve(name, role, ("output", "local")) for name, role in outputs]
         self._parameters = self._resolve_parameters(parameters or {})
+        check_archive(self.path, md)
 
         self.time = start_time
         self._unzipdir = tempfile.mkdtemp(prefix="cosim-fmu-")
@@ -235,7 +220,7 @@ class Plant:
         del self.messages[:-50]  # keep the last few: enough to explain a failure
 
     def _open(self, instance_name: str, start_time: float) -> None:
-        extract(str(self.path), unzipdir=self._unzipdir)
+        extract(self.path, self._unzipdir)
         md = self.md
         args = dict(
             guid=md.guid,
@@ -254,7 +239,7 @@ class Plant:
             )
             from fmpy.logging import addLoggerProxy
 
-            self._fmu = FMU2Slave(**args)
+            self._fmu = self._load(FMU2Slave, args)
             callbacks = fmi2CallbackFunctions()
             callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: self._log(status, cat, msg))
             callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -266,7 +251,7 @@ class Plant:
         else:
             from fmpy.fmi3 import FMU3Slave
 
-            self._fmu = FMU3Slave(**args)
+            self._fmu = self._load(FMU3Slave, args)
             self._call(
                 "fmi3InstantiateCoSimulation",
                 lambda: self._fmu.instantiate(
@@ -275,6 +260,13 @@ class Plant:
             )
         self._initialise(start_time)
         self._prepare_hot_path()
+
+    def _load(self, slave: Callable[..., Any], args: dict[str, Any]) -> Any:
+        try:
+            return slave(**args)
+        except Exception as exc:  # noqa: BLE001 - fmpy and ctypes raise plain Exceptions and OSErrors
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise FmuFileError(f"{self.path.name}: cannot load {binary_entry(self.md)}: {reason}") from None
 
     def _initialise(self, start_time: float) -> None:
         for var, value in self._parameters:  # fixed and tunable parameters alike go in before initialisation

@@ -74,6 +74,9 @@ def plant_path(scenario: Scenario, fmu: Path | None = None) -> Path:
         return scenario.fmu_path()
     import models  # imported here: building is only needed for built-in plants
 
+    if builtin not in models.PLANTS:
+        choices = " or ".join(f"builtin:{name}" for name in models.PLANTS)
+        raise fmu_mod.FmuFileError(f"plant.fmu = {scenario.plant.fmu!r}: no such built-in plant, expected {choices}")
     return models.ensure_fmu(builtin, scenario.plant.fmi_version)
 
 
