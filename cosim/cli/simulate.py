@@ -63,7 +63,7 @@ def run(
       cosim run my.toml --out logs/trial1
     """
     from cosim.fmu import map_variables
-    from cosim.master import run as run_scenario
+    from cosim.supervise import run as run_scenario  # the FMU in a supervised child process
 
     s = map_variables(
         load_scenario(scenario, sets, model_file, fmu),

@@ -19,7 +19,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO, TypeVar
+from typing import Any, BinaryIO, TypeVar
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -27,6 +27,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
+from cosim.jsonsafe import json_safe
 from cosim.recorders.readers import LogReadError
 
 # RRD: a 12-byte stream header ("RRF2", version, options), then frames of (kind: u64, length: u64,
@@ -54,15 +55,17 @@ class Repaired:
         return f"{self.path}: repaired, kept {self.kept_bytes} bytes of complete records, dropped {self.dropped_bytes}"
 
 
-def repair(path: Path) -> Repaired:
-    """Repair one .rrd or .mcap log (by its suffix); LogReadError when it is neither or unreadable."""
+def repair(path: Path, summary: dict[str, Any] | None = None, error: str | None = None) -> Repaired:
+    """Repair one .rrd or .mcap log (by its suffix); LogReadError when it is neither or unreadable.
+    A log without its run's summary gets one: `summary` and `error` where the caller knows them (the
+    supervisor of a crashed run), else an error saying that the log was cut off."""
     path = Path(path)
     if not path.is_file():
         raise LogReadError(f"{path}: no such log file")
     if path.suffix == ".rrd":
-        return repair_rrd(path)
+        return repair_rrd(path, summary, error)
     if path.suffix == ".mcap":
-        return repair_mcap(path)
+        return repair_mcap(path, summary, error)
     raise LogReadError(f"{path}: expected a .rrd or .mcap log")
 
 
@@ -114,9 +117,15 @@ def readable_rrd(path: Path, reader: Callable[[Path], T]) -> T:
         return reader(copy)
 
 
-def repair_rrd(path: Path) -> Repaired:
+def _cut_off(t: float | None) -> str:
+    when = f" after t = {t:g} s" if t is not None else ""
+    return f"the log was cut off{when} (its run died; repaired by cosim repair)"
+
+
+def repair_rrd(path: Path, summary: dict[str, Any] | None = None, error: str | None = None) -> Repaired:
     from rerun.chunk import RrdReader
 
+    from cosim.recorders.readers import read_rrd, read_rrd_summary
     from cosim.recorders.rrd_rewrite import write_indexed
 
     size = path.stat().st_size
@@ -132,7 +141,12 @@ def repair_rrd(path: Path) -> Repaired:
             stores = [s for s in RrdReader(prefix).recordings() if s.kind == "recording"]
         if not stores:
             raise LogReadError(f"{path}: no recording in the complete part ({end} of {size} bytes)")
-        write_indexed(prefix, stores[0].recording_id, target=path)
+        document = None
+        if read_rrd_summary(prefix) is None:
+            t = read_rrd(prefix)["t"]
+            note = error or _cut_off(float(t[-1]) if t.size else None)
+            document = json.dumps({"summary": json_safe(summary), "error": note, "samples": int(t.size)}, indent=2)
+        write_indexed(prefix, stores[0].recording_id, target=path, summary=document)
     return Repaired(path, True, end, size - end)
 
 
@@ -147,7 +161,7 @@ def _mcap_has_summary(path: Path) -> bool:
             return False
 
 
-def repair_mcap(path: Path) -> Repaired:
+def repair_mcap(path: Path, summary: dict[str, Any] | None = None, error: str | None = None) -> Repaired:
     size = path.stat().st_size
     with open(path, "rb") as stream:
         if stream.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
@@ -157,7 +171,7 @@ def repair_mcap(path: Path) -> Repaired:
     partial = path.with_name(f".{path.name}.repairing")
     try:
         with open(path, "rb") as source, open(partial, "wb") as dest:
-            kept = _copy_mcap(source, dest, path)
+            kept = _copy_mcap(source, dest, path, summary, error)
         os.replace(partial, path)
     except BaseException:
         partial.unlink(missing_ok=True)
@@ -165,7 +179,7 @@ def repair_mcap(path: Path) -> Repaired:
     return Repaired(path, True, kept, size - kept)
 
 
-def _copy_mcap(source: BinaryIO, dest: BinaryIO, path: Path) -> int:
+def _copy_mcap(source: BinaryIO, dest: BinaryIO, path: Path, summary: dict[str, Any] | None, error: str | None) -> int:
     """Every complete record of `source` written to `dest` with a summary; the bytes of `source` kept.
     A run cut off has no /summary message: one saying so is added."""
     writer = Writer(dest)
@@ -198,11 +212,10 @@ def _copy_mcap(source: BinaryIO, dest: BinaryIO, path: Path) -> int:
         raise LogReadError(f"{path}: no complete record to keep")
     summary_channel = next((new for old, new in channels.items() if topics[old] == "/summary"), None)
     if not has_summary and summary_channel is not None:
-        t = last_time / 1e9
         note = {
             "timestamp": {"sec": last_time // 1_000_000_000, "nsec": last_time % 1_000_000_000},
-            "summary": None,
-            "error": f"the log was cut off after t = {t:g} s (repaired by cosim repair)",
+            "summary": json_safe(summary),
+            "error": error or _cut_off(last_time / 1e9 if plans else None),
             "samples": plans,
         }
         writer.add_message(summary_channel, last_time, json.dumps(note).encode(), last_time)

@@ -98,10 +98,11 @@ class _Group:
         self.last_time = last_time
 
 
-def write_indexed(path: Path, recording_id: str, target: Path | None = None) -> None:
+def write_indexed(path: Path, recording_id: str, target: Path | None = None, summary: str | None = None) -> None:
     """Write the footer-less recording `path` again, with the RRD footer and merged chunks
     (`ChunkMerger`), and the default blueprint; the new file replaces `target` (default: `path`) once
-    complete, so a failure leaves the readable file without footer."""
+    complete, so a failure leaves the readable file without footer. `summary`: a `run/summary`
+    document to add (for a recording whose run died before it wrote its own)."""
     target = path if target is None else target
     partial = target.with_name(f".{target.name}.indexing")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
@@ -113,6 +114,8 @@ def write_indexed(path: Path, recording_id: str, target: Path | None = None) -> 
             for chunk in RrdReader(path).stream():
                 merger.add(chunk)
         merger.finish()
+        if summary is not None:
+            rec.log("run/summary", rr.TextDocument(summary, media_type="text/plain"), static=True)
         rec.flush()
         rec.disconnect()
         os.replace(partial, target)
