@@ -4,12 +4,17 @@ send the same `worker.run_task`; an executor yields the outcomes as they arrive,
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
+import signal
+import tempfile
+from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import Any, Protocol
 
-from cosim.sweep.errors import SweepFailed
-from cosim.sweep.worker import Outcome, Task, close_sessions, run_task
+from cosim import interrupts
+from cosim.sweep.worker import INTERRUPTED, Outcome, Task, close_sessions, run_task, serve
 
 
 class Executor(Protocol):
@@ -27,44 +32,111 @@ def executor(workers: int | None, scheduler: Any) -> Executor:
 
 
 class LocalExecutor:
-    """Worker processes on this machine, each with its own session (spawned: safe with threads in
-    the caller, such as a progress bar's)."""
+    """Worker processes on this machine (spawned: safe with threads in the caller, such as a progress
+    bar's), each with its own session, started as runs need them.
+
+    A worker that dies costs only the run it was on: killed by a stop signal (SIGINT, SIGTERM, SIGHUP)
+    it stops the sweep like that signal (`Interrupted`; the rows so far are kept, a resume redoes the
+    rest); killed by anything else (an FMU that crashed it, the OOM killer) its run is a failed row
+    naming the signal, and a new worker takes its place. Closing stops the busy workers with SIGTERM
+    (their runs are not recorded) and waits for all to exit, which removes their extracted FMUs."""
 
     def __init__(self, workers: int) -> None:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        self._pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_local_worker
-        )
+        self._size = workers
+        self._workers: list[_Worker] = []
 
     def run(self, tasks: Iterable[Task]) -> Iterator[Outcome]:
-        from concurrent.futures import as_completed
-        from concurrent.futures.process import BrokenProcessPool
+        from multiprocessing.connection import wait
 
-        futures = [self._pool.submit(run_task, task) for task in tasks]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        except BrokenProcessPool as exc:
-            raise SweepFailed(
-                f"a worker process died ({exc}); the rows written so far are kept, "
-                "start the sweep again with the same output folder to continue"
-            ) from None
-        finally:
-            for future in futures:
-                future.cancel()
+        pending = deque(tasks)
+        busy: dict[_Worker, Task] = {}
+        while pending or busy:
+            while pending and len(busy) < self._size:
+                worker = self._idle() or self._start()
+                busy[worker] = task = pending.popleft()
+                worker.send(task)
+            ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
+            for worker in [w for w in busy if w.conn in ready or w.process.sentinel in ready]:
+                outcome = worker.receive()
+                task = busy.pop(worker)
+                if outcome is None:  # it died
+                    yield self._died(worker, task)
+                elif outcome.status == INTERRUPTED:
+                    raise interrupts.Interrupted(int(outcome.figures.get("signal", signal.SIGINT)))
+                else:
+                    worker.busy = False
+                    yield outcome
+
+    def _idle(self) -> _Worker | None:
+        return next((worker for worker in self._workers if not worker.busy), None)
+
+    def _start(self) -> _Worker:
+        worker = _Worker()
+        self._workers.append(worker)
+        return worker
+
+    def _died(self, worker: _Worker, task: Task) -> Outcome:
+        self._workers.remove(worker)
+        code = worker.join()
+        if code is not None and -code in interrupts.STOP_SIGNALS:
+            raise interrupts.Interrupted(-code)
+        how = interrupts.signal_name(-code) if code is not None and code < 0 else f"exit status {code}"
+        fmu = task.scenario.plant.fmu
+        return Outcome(task.run_id, "failed", f"the run crashed its worker process ({how}); FMU {fmu}", {})
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        workers, self._workers = self._workers, []
+        for worker in workers:
+            worker.stop()
+        for worker in workers:
+            worker.join()
 
 
-def _init_local_worker() -> None:
-    from multiprocessing import util
+class _Worker:
+    """One worker process and the pipe to it; `busy` while it has a run."""
 
-    if hasattr(os, "setpgrp"):
-        os.setpgrp()  # Ctrl-C in the terminal reaches the sweep, not the runs (they would record it as a failure)
-    util.Finalize(None, close_sessions, exitpriority=10)  # run when the worker process exits
+    def __init__(self) -> None:
+        import multiprocessing
+
+        context = multiprocessing.get_context("spawn")
+        self.conn, theirs = context.Pipe()
+        # its own TMPDIR folder, removed when it has exited: a worker that crashed cleans up nothing
+        self.tmp = tempfile.mkdtemp(prefix="cosim-worker-")
+        self.process = context.Process(target=serve, args=(theirs, self.tmp), daemon=True, name="cosim-sweep-worker")
+        self.process.start()
+        theirs.close()
+        self.busy = False
+
+    def send(self, task: Task) -> None:
+        self.busy = True
+        self.conn.send(task)
+
+    def receive(self) -> Outcome | None:
+        """Its outcome; None when it died (the pipe closed first)."""
+        try:
+            if self.conn.poll():
+                outcome: Outcome = self.conn.recv()
+                return outcome
+        except (EOFError, OSError):
+            pass
+        return None
+
+    def stop(self) -> None:
+        """Ask it to exit: at once when idle, after stopping its run (SIGTERM) when busy."""
+        with contextlib.suppress(OSError, ValueError):
+            if self.busy and self.process.pid is not None:
+                os.kill(self.process.pid, signal.SIGTERM)
+            else:
+                self.conn.send(None)
+
+    def join(self, timeout: float = 30.0) -> int | None:
+        self.process.join(timeout)
+        if self.process.exitcode is None:  # stuck: no clean-up possible
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        return self.process.exitcode
 
 
 class DaskExecutor:

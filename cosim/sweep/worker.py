@@ -4,6 +4,8 @@ and loaded once, reset between runs), closed when the worker stops, which remove
 
 from __future__ import annotations
 
+import contextlib
+import os
 import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -25,10 +27,12 @@ class Task:
 @dataclass(frozen=True)
 class Outcome:
     run_id: str
-    status: str  # "ok" or "failed"
+    status: str  # "ok", "failed", or INTERRUPTED (a stop signal: not a row, the sweep stops)
     error: str
     figures: dict[str, Any]  # the flattened summary; empty when the run failed before it started
 
+
+INTERRUPTED = "interrupted"
 
 _sessions: dict[int, Session] = {}  # by thread id, in each worker process
 _sessions_lock = threading.Lock()
@@ -70,6 +74,8 @@ def run_task(task: Task) -> Outcome:
     try:
         result = _session().run(task.scenario, kind=task.controller, logs=[])
     except master.RunFailed as exc:
+        if exc.exit_code > 128:  # stopped by a signal: the run is not done
+            return Outcome(task.run_id, INTERRUPTED, str(exc), {"signal": exc.exit_code - 128})
         return Outcome(task.run_id, "failed", str(exc), flatten(exc.summary))
     except (ScenarioError, fmu_mod.FmuFileError, fmu_mod.PlantError, ctl.ControllerError) as exc:
         _discard_session()  # the instance may be left in any state; the next run starts afresh
@@ -78,3 +84,30 @@ def run_task(task: Task) -> Outcome:
         _discard_session()
         return Outcome(task.run_id, "failed", f"{type(exc).__name__}: {exc}", {})
     return Outcome(task.run_id, "ok", "", flatten(result.summary))
+
+
+def serve(conn: Any, tmp: str | None = None) -> None:
+    """A local worker process: runs the tasks that arrive on `conn` until None, a stop signal or the
+    end of the pipe; its sessions are closed on the way out (which removes the extracted FMUs).
+    `tmp`: the folder for its temporary files (the FMUs it extracts), instead of TMPDIR."""
+    import tempfile
+
+    from cosim import interrupts
+
+    tempfile.tempdir = tmp
+    if hasattr(os, "setpgrp"):
+        os.setpgrp()  # Ctrl-C in the terminal reaches the sweep, which stops the workers
+    interrupts.install()
+    task: Task | None = None
+    try:
+        while (task := conn.recv()) is not None:
+            conn.send(run_task(task))
+            task = None
+    except KeyboardInterrupt as exc:  # a stop signal between runs, or while one was starting
+        with contextlib.suppress(OSError, ValueError):
+            signum = interrupts.signum_of(exc)
+            conn.send(Outcome(task.run_id if task else "", INTERRUPTED, str(exc), {"signal": signum}))
+    except EOFError:  # the sweep is gone
+        pass
+    finally:
+        close_sessions()
