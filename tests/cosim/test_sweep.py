@@ -130,7 +130,8 @@ class Watch:
 
 
 def fmu_dirs(tmp: Path) -> list[Path]:
-    return sorted(tmp.glob("cosim-fmu-*"))
+    """Extracted FMUs in TMPDIR, or in the folder of a local worker there (cosim-worker-*)."""
+    return sorted([*tmp.glob("cosim-fmu-*"), *tmp.glob("cosim-worker-*/cosim-fmu-*")])
 
 
 def comparable(rows: list[dict], error_time: bool = True) -> dict[str, dict]:
