@@ -101,7 +101,8 @@ class _Worker:
         context = multiprocessing.get_context("spawn")
         self.conn, theirs = context.Pipe()
         # its own TMPDIR folder, removed when it has exited: a worker that crashed cleans up nothing
-        self.tmp = tempfile.mkdtemp(prefix="cosim-worker-")
+        # (in the TMPDIR it would see: this process's tempfile module may have cached another)
+        self.tmp = tempfile.mkdtemp(prefix="cosim-worker-", dir=os.environ.get("TMPDIR") or None)
         self.process = context.Process(target=serve, args=(theirs, self.tmp), daemon=True, name="cosim-sweep-worker")
         self.process.start()
         theirs.close()
