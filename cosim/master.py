@@ -129,7 +129,8 @@ def result(run: Prepared, outcome: Outcome) -> RunResult:
     summary = outcome.summary
     code = None if outcome.signum is None else interrupts.exit_code(outcome.signum)
     if summary.status != "ok":
-        raise RunFailed(summary.error or "the run failed", summary, exit_code=code)
+        also = f" (and {outcome.closing_error})" if outcome.closing_error else ""
+        raise RunFailed(f"{summary.error or 'the run failed'}{also}", summary, exit_code=code)
     if outcome.closing_error is not None:
         raise RunFailed(f"the logs could not be finalised: {outcome.closing_error}", summary)
     return RunResult(summary, run.arrays)

@@ -7,8 +7,10 @@ If the child dies instead, this process knows from the shared arrays every sampl
 the FMU, the signal and the simulated time, repairs both logs (`cosim.recorders.repair`), writes the
 summary .json (status "failed") and raises `master.RunFailed` (exit code 1). Stop signals that reach
 this process (a terminal's Ctrl-C, SIGTERM, SIGHUP) are passed on to the child, which stops between
-samples as an unsupervised run does; the child dies with this process (Linux: PR_SET_PDEATHSIG), and
-what it extracts to TMPDIR goes to a private folder removed at the end, whatever happened.
+samples as an unsupervised run does. If this process is killed (SIGKILL), the child gets SIGTERM (Linux:
+PR_SET_PDEATHSIG) and ends the same way. What the child extracts to TMPDIR goes to a private folder,
+`cosim-run-<pid>-*`, removed at the end whatever happened (by the child if this process is gone; if
+both were killed, by the next supervised run).
 
 Where `os.fork` is missing (Windows) the run is not isolated: `master.run` runs in this process.
 """
@@ -74,11 +76,27 @@ def run(
         return master.run(scenario, kind=kind, fmu=fmu, logs=logs, out=out, progress=progress)
     shared = _SharedArrays()
     prepared = master.prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, allocate=shared.allocate)
-    workdir = tempfile.mkdtemp(prefix="cosim-run-")
+    _remove_stale_workdirs()
+    workdir = tempfile.mkdtemp(prefix=f"cosim-run-{os.getpid()}-")
     try:
         return master.result(prepared, _fork_and_wait(prepared, workdir, progress))
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _remove_stale_workdirs() -> None:
+    """Remove the private TMPDIR folders of supervisors that died with their child (both killed by
+    SIGKILL, a power loss): `cosim-run-<pid>-*` of a process that no longer exists."""
+    for folder in Path(tempfile.gettempdir()).glob("cosim-run-*-*"):
+        pid = folder.name.split("-")[2]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(folder, ignore_errors=True)
+        except OSError:  # another user's process: alive
+            pass
 
 
 def _fork_and_wait(prepared: master.Prepared, workdir: str, progress: master.Progress | None) -> master.Outcome:
@@ -170,14 +188,17 @@ def _child(prepared: master.Prepared, workdir: str, fd: int, parent: int, old_ma
             pickle.dump(payload, pipe)
         code = 0
     finally:
+        if os.getppid() != parent:  # the supervisor was killed (SIGKILL): nobody else will clean up
+            shutil.rmtree(workdir, ignore_errors=True)
         os._exit(code)  # no atexit handlers, no buffers of the supervisor's flushed twice
 
 
 def _die_with(parent: int) -> None:
-    """The child is killed when the supervisor dies (SIGKILL included), where the system allows."""
+    """The child gets SIGTERM when the supervisor dies (SIGKILL included), where the system allows:
+    it then stops between samples and finalises its logs as for any stop signal."""
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     if os.getppid() != parent:  # it died before that
         os._exit(1)
 

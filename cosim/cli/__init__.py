@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 from typing import Any, NoReturn
 
 import click
@@ -85,9 +86,9 @@ def _fail(exc: Exception, code: int) -> NoReturn:
     message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     click.echo(f"Error: {message}", err=True)
     logs = getattr(getattr(exc, "summary", None), "logs", None)
-    if logs and any(logs.values()):
-        kept = ", ".join(p for p in logs.values() if p)
-        click.echo(f"Logs up to the failure: {kept}", err=True)
+    kept = [p for p in (logs or {}).values() if p and Path(p).is_file()]
+    if kept:
+        click.echo(f"Logs up to the failure: {', '.join(kept)}", err=True)
     sys.exit(code)
 
 

@@ -1,5 +1,6 @@
 """Recorders that write a run to Rerun (.rrd) and MCAP logs, and the readers of those logs."""
 
+from cosim.recorders import quiet_sink  # noqa: F401 - first: before the Rerun SDK is imported
 from cosim.recorders.base import FLUSH_PERIOD_S, RRD_FLUSH_PERIOD_S, Recorder, RecorderError
 from cosim.recorders.files import RECORDER_KINDS, open_recorders
 from cosim.recorders.mcapfile import McapRecorder
