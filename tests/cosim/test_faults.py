@@ -1,0 +1,137 @@
+"""Fault injection with real processes and real signals: `cosim run` stopped by SIGINT, two SIGINTs
+10 ms apart, SIGTERM, SIGHUP, SIGKILL of the command, SIGKILL of everything (then `cosim repair`),
+and Ctrl-C while Python is still importing. After every fault: one line `Error: ...` (none for
+SIGKILL), exit code 128 + the signal, a summary .json that says failed and why, both logs read back
+by the project's readers and passing `rerun rrd verify`, `rerun mcap check` and `mcap`'s make_reader,
+and nothing left in TMPDIR. Runs are signalled once their logs have grown (mid-run), never after a
+fixed sleep alone.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import psutil
+import pytest
+from faults import LONG, Cosim, checkers_pass, checkers_refuse, logs, read_both, stopped_cleanly, wait_mid_run
+
+from cosim.recorders import read_mcap_summary, read_rrd_summary
+
+
+@pytest.fixture
+def cosim(tmp_path):
+    return Cosim(tmp_path)
+
+
+@pytest.mark.parametrize(
+    "signals",
+    [
+        [signal.SIGINT],
+        [signal.SIGINT, signal.SIGINT],  # the second one 10 ms later, while the logs are finalised
+        [signal.SIGTERM],
+        [signal.SIGHUP],
+        [signal.SIGTERM, signal.SIGTERM],
+    ],
+    ids=["SIGINT", "double-SIGINT", "SIGTERM", "SIGHUP", "double-SIGTERM"],
+)
+def test_a_stop_signal_stops_the_run_with_its_logs_whole(cosim, tmp_path, signals):
+    stem = tmp_path / "run"
+    proc = cosim.start("run", *LONG, "--out", str(stem))
+    wait_mid_run(proc, stem)
+    for signum in signals:
+        proc.send_signal(signum)
+        time.sleep(0.01)
+    name = signal.Signals(signals[0]).name
+    summary = stopped_cleanly(cosim, proc, stem, 128 + signals[0], f"interrupted by {name} at t = ")
+    t_stop = float(summary["error"].removeprefix(f"interrupted by {name} at t = ").removesuffix(" s"))
+    assert t_stop == pytest.approx(summary["steps"] * 0.01)
+    assert read_mcap_summary(logs(stem)[1])["error"] == summary["error"]
+    assert read_rrd_summary(logs(stem)[0])["error"] == summary["error"]
+
+
+def test_sigkill_of_the_command_lets_the_run_finalise_its_logs(cosim, tmp_path):
+    """The run is in a child of the command, which gets SIGTERM when the command dies (Linux)."""
+    stem = tmp_path / "killed"
+    proc = cosim.start("run", *LONG, "--out", str(stem))
+    wait_mid_run(proc, stem)
+    children = psutil.Process(proc.pid).children()
+    assert len(children) == 1
+    proc.send_signal(signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL and err == ""
+    psutil.wait_procs(children, timeout=60)
+    summary = read_json_summary(stem)
+    assert summary["status"] == "failed" and summary["error"].startswith("interrupted by SIGTERM at t = ")
+    rrd, mcap = read_both(stem)
+    assert rrd["t"].size == mcap["t"].size == summary["steps"]
+    checkers_pass(stem)
+    assert cosim.tmp_left() == []
+
+
+def read_json_summary(stem):
+    import json
+
+    return json.loads(logs(stem)[2].read_text())
+
+
+def test_after_sigkill_of_everything_cosim_repair_restores_both_logs(cosim, tmp_path):
+    stem = tmp_path / "cut"
+    proc = cosim.start("run", *LONG, "--out", str(stem))
+    wait_mid_run(proc, stem)
+    everything = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+    for process in reversed(everything):  # the run first, as a power loss would
+        process.send_signal(signal.SIGKILL)
+    psutil.wait_procs(everything, timeout=60)
+    _, err = proc.communicate(timeout=60)
+    assert err == ""
+    assert not logs(stem)[2].exists()  # nobody lived to write a summary
+    checkers_refuse(stem)
+    before_rrd, before_mcap = read_both(stem)  # the project's readers read the cut logs as they are
+
+    repaired = cosim.run("repair", str(logs(stem)[0]), str(logs(stem)[1]))
+    assert repaired.returncode == 0, repaired.stderr
+    assert repaired.stdout.count(": repaired, kept ") == 2 and repaired.stderr == ""
+    checkers_pass(stem)
+    after_rrd, after_mcap = read_both(stem)
+    for before, after in ((before_rrd, after_rrd), (before_mcap, after_mcap)):  # every complete sample kept
+        assert after["t"].size == before["t"].size > 100
+        assert (after["position_true"] == before["position_true"]).all()
+    assert read_mcap_summary(logs(stem)[1])["error"].startswith("the log was cut off after t = ")
+    assert read_rrd_summary(logs(stem)[0])["samples"] == after_rrd["t"].size
+
+    again = cosim.run("repair", str(logs(stem)[0]), str(logs(stem)[1]))  # complete files stay as they are
+    assert again.returncode == 0 and again.stdout.count("complete, left as it is") == 2
+
+    # both processes died: their private folder stays until the next supervised run removes it
+    assert [name.split("-")[:3] for name in cosim.tmp_left()] == [["cosim", "run", str(proc.pid)]]
+    assert cosim.run("run", "--no-logs", "--set", "duration=0.1").returncode == 0
+    assert cosim.tmp_left() == []
+
+
+def test_repair_refuses_what_is_not_a_log(cosim, tmp_path):
+    text = tmp_path / "notes.rrd"
+    text.write_text("not a recording")
+    result = cosim.run("repair", str(text))
+    assert result.returncode == 1
+    assert result.stderr.strip() == f"Error: {text}: not a Rerun recording (no RRF2 header)"
+    result = cosim.run("repair", str(tmp_path / "missing.mcap"))
+    assert result.returncode == 1 and result.stderr.strip() == f"Error: {tmp_path / 'missing.mcap'}: no such log file"
+
+
+def test_ctrl_c_while_python_imports_is_one_line(cosim):
+    """SIGINT as soon as the interpreter runs: during the imports of the command line, no traceback."""
+    for delay in (0.2, 0.4, 0.8):
+        proc = cosim.start("run", "--no-logs", *LONG)
+        time.sleep(delay)  # the interpreter is still importing (the imports take about a second)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert "Traceback" not in err, err
+        assert proc.returncode == 130, err
+        # "while starting" during the imports of the entry point, else from the command line
+        assert err.strip().splitlines()[0] in (
+            "Error: interrupted by SIGINT while starting",
+            "Error: interrupted by SIGINT",
+        )
+        assert len(err.strip().splitlines()) == 1, err
+    assert cosim.tmp_left() == []
