@@ -46,6 +46,11 @@ def check_archive(path: Path, md: Any) -> None:
             names = archive.namelist()
     except (OSError, zipfile.BadZipFile) as exc:
         raise FmuFileError(f"{path.name}: not a readable zip archive: {exc}") from None
+    _check_entries(path, names)
+    _check_binary(path, md, names)
+
+
+def _check_entries(path: Path, names: list[str]) -> None:
     for name in names:
         parts = PurePosixPath(name.replace("\\", "/")).parts
         if name.startswith(("/", "\\")) or (parts and ":" in parts[0]) or ".." in parts:
@@ -53,6 +58,9 @@ def check_archive(path: Path, md: Any) -> None:
                 f"{path.name}: zip entry {name!r} points outside the FMU (an absolute path or '..'); "
                 "expected paths relative to the archive, such as binaries/... and resources/..."
             )
+
+
+def _check_binary(path: Path, md: Any, names: list[str]) -> None:
     wanted = binary_entry(md)
     if wanted in names:
         return

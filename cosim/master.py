@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import pickle
 import time
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
@@ -28,6 +27,7 @@ from cosim.errors import FailureError
 from cosim.interrupts import StopRequest as _StopRequest
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario
+from cosim.session import Session as Session  # master.Session, as before
 from cosim.signals import RunInfo, Signals
 from cosim.summary import RunSummary, SummaryInputs, summarize
 
@@ -107,9 +107,19 @@ def run(
     out: Path | None = None,
     progress: Progress | None = None,
     session: Session | None = None,
+    isolated: bool = False,
 ) -> RunResult:
     """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says).
-    With a `session`, the FMU instance and the prepared controller are reused from earlier runs."""
+    With a `session`, the FMU instance and the prepared controller are reused from earlier runs.
+    `isolated`: the FMU in a supervised child process (`cosim.supervise`; not with a session), so that
+    an FMU crashing it is a RunFailed naming the FMU and the time, its logs repaired."""
+    if isolated and session is None:
+        from cosim import supervise
+
+        if supervise.AVAILABLE:
+            shared = supervise.SharedArrays()
+            prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, allocate=shared.allocate)
+            return result(prepared, supervise.execute(prepared, progress))
     prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, session=session)
     return result(prepared, execute(prepared, progress, session))
 
@@ -166,11 +176,11 @@ def prepare(
     scenario: Scenario,
     *,
     kind: str | None = None,
+    allocate: Allocate = nan_arrays,
     fmu: Path | None = None,
     logs: Iterable[str] | None = None,
-    out: Path | None = None,
     session: Session | None = None,
-    allocate: Allocate = nan_arrays,
+    out: Path | None = None,
 ) -> Prepared:
     """Everything before the FMU is opened: the controller, the FMU path, the logs' names, the arrays
     (from `allocate(steps)`); an error here leaves nothing behind."""
@@ -257,48 +267,6 @@ def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> 
 
 def _time_done(run: Prepared) -> float:
     return _samples_done(run.arrays) * run.controller.dt
-
-
-class Session:
-    """Plants and controllers kept between the runs of one process, for sweeps: each FMU is extracted
-    and loaded once and reset for every run (no library reloads), each controller prepared once per
-    settings and reset by the run. Runs in one session are sequential. Use as a context manager."""
-
-    def __init__(self) -> None:
-        self._plants: dict[tuple[str, fmu_mod.Mapping], fmu_mod.Plant] = {}
-        self._controllers: dict[bytes, ctl.Controller] = {}
-
-    def plant(self, path: Path, mapping: fmu_mod.Mapping, parameters: dict[str, Any]) -> fmu_mod.Plant:
-        key = (str(Path(path).resolve()), mapping)
-        plant = self._plants.get(key)
-        if plant is None:
-            plant = self._plants[key] = fmu_mod.Plant(path, mapping, parameters)
-        else:
-            plant.reset(parameters)
-        return plant
-
-    def controller(self, scenario: Scenario, kind: str) -> ctl.Controller:
-        # The controller's kind, model and settings are plain data (numpy arrays, where the Python API
-        # put them, included): their pickle identifies them, where a repr would round arrays.
-        key = pickle.dumps(scenario.controller_for(kind))
-        controller = self._controllers.get(key)
-        if controller is None:
-            controller = self._controllers[key] = build_controller(scenario, kind)
-        return controller
-
-    def run(self, scenario: Scenario, **options: Any) -> RunResult:
-        return run(scenario, session=self, **options)
-
-    def close(self) -> None:
-        plants, self._plants = self._plants, {}
-        for plant in plants.values():
-            plant.close()
-
-    def __enter__(self) -> Session:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def log_file(stem: Path, kind: str) -> str:

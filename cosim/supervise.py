@@ -12,7 +12,8 @@ PR_SET_PDEATHSIG) and ends the same way. What the child extracts to TMPDIR goes 
 `cosim-run-<pid>-*`, removed at the end whatever happened (by the child if this process is gone; if
 both were killed, by the next supervised run).
 
-Where `os.fork` is missing (Windows) the run is not isolated: `master.run` runs in this process.
+`master.run(..., isolated=True)` uses it (the `cosim run` command does). Where `os.fork` is missing
+(Windows) the run is not isolated: `master.run` runs it in this process.
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ import sys
 import tempfile
 import time
 import traceback
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,6 @@ import numpy as np
 
 from cosim import interrupts, master
 from cosim.errors import FailureError
-from cosim.scenario import Scenario
 from cosim.summary import summarize
 
 # Signals by which a crashing library kills its process; others mean the child was killed.
@@ -47,7 +46,11 @@ _CRASHES = {
 _POLL_S = 0.1
 
 
-class _SharedArrays:
+AVAILABLE = hasattr(os, "fork")
+"""Where a run can be isolated (not on Windows: `master.run` then runs it in this process)."""
+
+
+class SharedArrays:
     """The run's arrays in one anonymous shared mapping: the child fills them, this process reads them."""
 
     def __init__(self) -> None:
@@ -62,24 +65,12 @@ class _SharedArrays:
         return {name: flat[i * steps : (i + 1) * steps] for i, name in enumerate(names)}
 
 
-def run(
-    scenario: Scenario,
-    *,
-    kind: str | None = None,
-    fmu: Path | None = None,
-    logs: Iterable[str] | None = None,
-    out: Path | None = None,
-    progress: master.Progress | None = None,
-) -> master.RunResult:
-    """`master.run` (same arguments, same result and errors) with the FMU in a supervised child."""
-    if not hasattr(os, "fork"):
-        return master.run(scenario, kind=kind, fmu=fmu, logs=logs, out=out, progress=progress)
-    shared = _SharedArrays()
-    prepared = master.prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, allocate=shared.allocate)
+def execute(prepared: master.Prepared, progress: master.Progress | None = None) -> master.Outcome:
+    """`master.execute` in a supervised child; `prepared`'s arrays from `SharedArrays.allocate`."""
     _remove_stale_workdirs()
     workdir = tempfile.mkdtemp(prefix=f"cosim-run-{os.getpid()}-")
     try:
-        return master.result(prepared, _fork_and_wait(prepared, workdir, progress))
+        return _fork_and_wait(prepared, workdir, progress)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
 

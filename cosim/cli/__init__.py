@@ -103,6 +103,15 @@ def cli(debug: bool) -> None:
       cosim run                       # the built-in 'motor' scenario, offset-free EOMPC
       cosim compare                   # Table I and Fig. 4-6 of the paper
       cosim scenario show paper > my.toml
+      cosim repair logs/RUN.rrd logs/RUN.mcap   # logs of a run killed by SIGKILL or a power loss
+
+    \b
+    Exit codes:
+      0    done (a sweep also when some of its runs failed: see their rows)
+      1    a run failed (an FMU error or crash, a NaN, a full disk); its logs are kept
+      2    bad input (usage, a scenario, an FMU file, a model file)
+      128+N  stopped by signal N between samples, logs finalised: 130 SIGINT (Ctrl-C),
+           143 SIGTERM, 129 SIGHUP
     """
 
 

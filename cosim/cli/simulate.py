@@ -63,7 +63,7 @@ def run(
       cosim run my.toml --out logs/trial1
     """
     from cosim.fmu import map_variables
-    from cosim.supervise import run as run_scenario  # the FMU in a supervised child process
+    from cosim.master import run as run_scenario
 
     s = map_variables(
         load_scenario(scenario, sets, model_file, fmu),
@@ -73,7 +73,9 @@ def run(
         disturbance=disturbance_name,
     )
     with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
-        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)
+        result = run_scenario(
+            s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress, isolated=True
+        )
     if json_out:
         click.echo(result.summary.to_json(indent=None))
     else:

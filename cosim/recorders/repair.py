@@ -179,45 +179,62 @@ def repair_mcap(path: Path, summary: dict[str, Any] | None = None, error: str | 
     return Repaired(path, True, kept, size - kept)
 
 
+def _summary_message(time_ns: int, summary: dict[str, Any] | None, error: str, samples: int) -> bytes:
+    """The /summary message of `McapRecorder` (the run's summary, its error, the samples)."""
+    timestamp = {"sec": time_ns // 1_000_000_000, "nsec": time_ns % 1_000_000_000}
+    body = {"timestamp": timestamp, "summary": json_safe(summary), "error": error, "samples": samples}
+    return json.dumps(body).encode()
+
+
+class _McapCopy:
+    """The records of one MCAP file written again through the `mcap` package's Writer (ids mapped)."""
+
+    def __init__(self, dest: BinaryIO) -> None:
+        self.writer = Writer(dest)
+        self.writer.start(profile="", library="cosim repair (mcap-python)")
+        self.schemas: dict[int, int] = {}
+        self.channels: dict[int, int] = {}
+        self.topics: dict[int, str] = {}  # by new channel id
+        self.last_time = self.plans = 0
+        self.has_summary = False
+
+    def add(self, record: object) -> None:
+        w = self.writer
+        if isinstance(record, Schema):
+            self.schemas[record.id] = w.register_schema(record.name, record.encoding, record.data)
+        elif isinstance(record, Channel):
+            schema = self.schemas.get(record.schema_id, 0)
+            new = self.channels[record.id] = w.register_channel(
+                record.topic, record.message_encoding, schema, record.metadata
+            )
+            self.topics[new] = record.topic
+        elif isinstance(record, Message) and record.channel_id in self.channels:
+            channel = self.channels[record.channel_id]
+            w.add_message(channel, record.log_time, record.data, record.publish_time)
+            self.last_time = max(self.last_time, record.log_time)
+            self.plans += self.topics[channel] == "/plan"
+            self.has_summary = self.has_summary or self.topics[channel] == "/summary"
+        elif isinstance(record, Metadata):
+            w.add_metadata(record.name, record.metadata)
+
+
 def _copy_mcap(source: BinaryIO, dest: BinaryIO, path: Path, summary: dict[str, Any] | None, error: str | None) -> int:
     """Every complete record of `source` written to `dest` with a summary; the bytes of `source` kept.
     A run cut off has no /summary message: one saying so is added."""
-    writer = Writer(dest)
-    writer.start(profile="", library="cosim repair (mcap-python)")
-    schemas: dict[int, int] = {}
-    channels: dict[int, int] = {}
-    topics: dict[int, str] = {}
-    last_time, plans, has_summary, kept = 0, 0, False, 0
-    reader = StreamReader(source, validate_crcs=True, skip_magic=False)
+    copy = _McapCopy(dest)
+    kept = 0
     try:
-        for record in reader.records:
-            if isinstance(record, Schema):
-                schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
-            elif isinstance(record, Channel):
-                channels[record.id] = writer.register_channel(
-                    record.topic, record.message_encoding, schemas.get(record.schema_id, 0), record.metadata
-                )
-                topics[record.id] = record.topic
-            elif isinstance(record, Message) and record.channel_id in channels:
-                writer.add_message(channels[record.channel_id], record.log_time, record.data, record.publish_time)
-                last_time = max(last_time, record.log_time)
-                plans += topics[record.channel_id] == "/plan"
-                has_summary = has_summary or topics[record.channel_id] == "/summary"
-            elif isinstance(record, Metadata):
-                writer.add_metadata(record.name, record.metadata)
+        for record in StreamReader(source, validate_crcs=True, skip_magic=False).records:
+            copy.add(record)
             kept = source.tell()
     except (McapError, EOFError, ValueError, OSError, struct.error):
         pass  # cut off: what was read is kept
-    if not channels:
+    if not copy.channels:
         raise LogReadError(f"{path}: no complete record to keep")
-    summary_channel = next((new for old, new in channels.items() if topics[old] == "/summary"), None)
-    if not has_summary and summary_channel is not None:
-        note = {
-            "timestamp": {"sec": last_time // 1_000_000_000, "nsec": last_time % 1_000_000_000},
-            "summary": json_safe(summary),
-            "error": error or _cut_off(last_time / 1e9 if plans else None),
-            "samples": plans,
-        }
-        writer.add_message(summary_channel, last_time, json.dumps(note).encode(), last_time)
-    writer.finish()  # type: ignore[no-untyped-call]  # the mcap package leaves it untyped
+    summary_channel = next((new for new, topic in copy.topics.items() if topic == "/summary"), None)
+    if not copy.has_summary and summary_channel is not None:
+        t = copy.last_time
+        note = _summary_message(t, summary, error or _cut_off(t / 1e9 if copy.plans else None), copy.plans)
+        copy.writer.add_message(summary_channel, t, note, t)
+    copy.writer.finish()  # type: ignore[no-untyped-call]  # the mcap package leaves it untyped
     return kept

@@ -127,8 +127,7 @@ class _Worker:
         with contextlib.suppress(OSError, ValueError):
             if self.busy and self.process.pid is not None:
                 os.kill(self.process.pid, signal.SIGTERM)
-            else:
-                self.conn.send(None)
+            self.conn.send(None)  # read after the run it stops, if any
 
     def join(self, timeout: float = 30.0) -> int | None:
         self.process.join(timeout)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import signal
+import time
 import zipfile
 
 import psutil
@@ -70,11 +71,12 @@ def test_a_crash_in_a_sweep_is_a_failed_row_and_the_sweep_goes_on(cosim, tmp_pat
 
 def test_sigterm_stops_a_sweep_and_its_workers_and_a_resume_finishes_it(cosim, tmp_path):
     out = tmp_path / "sweep"
-    args = ("sweep", "motor", "--set", "duration=20", "--vary", "plant.parameters.mass=5:5.9:0.1", "--workers", "2")
+    args = ("sweep", "motor", "--set", "duration=4", "--vary", "plant.parameters.mass=5:5.5:0.1", "--workers", "2")
     proc = cosim.start(*args, "--out", str(out))
     table = out / "results.csv"
     while not (table.is_file() and table.read_text().count("\n") >= 3):  # two runs done, others running
         assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
     workers = psutil.Process(proc.pid).children()
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
@@ -83,10 +85,10 @@ def test_sigterm_stops_a_sweep_and_its_workers_and_a_resume_finishes_it(cosim, t
     assert not any(w.is_running() for w in workers)
     assert cosim.tmp_left() == []
     kept = table.read_text().count("\n") - 1
-    assert 2 <= kept < 10
+    assert 2 <= kept < 6
     resumed = cosim.run(*args, "--out", str(out))
     assert resumed.returncode == 0, resumed.stderr
-    assert f"{10 - kept} done now, {kept} already there, 0 failed" in resumed.stdout
+    assert f"{6 - kept} done now, {kept} already there, 0 failed" in resumed.stdout
     assert cosim.tmp_left() == []
 
 
