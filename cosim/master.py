@@ -235,7 +235,10 @@ def execute(run: Prepared, progress: Progress | None = None, session: Session | 
 
 def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> Outcome:
     """The loop, then the summary and the closed logs, whatever stopped the loop."""
-    recorders = open_recorders(run.log_kinds, run.stem, run.info) if run.stem is not None else []
+    try:
+        recorders = open_recorders(run.log_kinds, run.stem, run.info) if run.stem is not None else []
+    except OSError as exc:  # an unwritable folder, a full disk: before the first sample
+        raise RecorderError(f"cannot write the logs {run.stem}.*: {exc}") from None
     error = None
     stop = _StopRequest()
     start = time.perf_counter()

@@ -135,3 +135,32 @@ def test_ctrl_c_while_python_imports_is_one_line(cosim):
         )
         assert len(err.strip().splitlines()) == 1, err
     assert cosim.tmp_left() == []
+
+
+def test_logs_that_cannot_be_opened_after_the_fmu_was_extracted_leave_nothing(cosim):
+    """The recorders open after the FMU: an unwritable --out is one line, and the FMU's folder goes."""
+    result = cosim.run("run", "--out", "/proc/nope/run")
+    assert result.returncode == 1
+    assert result.stderr.strip() == (
+        "Error: cannot write the logs /proc/nope/run.*: [Errno 2] No such file or directory: '/proc/nope'"
+    )
+    assert cosim.tmp_left() == []
+
+
+def test_sigterm_to_a_sweep_worker_stops_the_sweep(cosim, tmp_path):
+    out = tmp_path / "sweep"
+    proc = cosim.start(
+        "sweep", "motor", *LONG, "--vary", "plant.parameters.mass=5,5.5", "--workers", "1", "--out", str(out)
+    )
+    deadline = time.monotonic() + 120
+    while not list(cosim.tmpdir.glob("cosim-worker-*/cosim-fmu-*")):  # the worker has extracted its FMU
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    time.sleep(0.5)  # its run is under way
+    (worker,) = [p for p in psutil.Process(proc.pid).children() if "resource_tracker" not in " ".join(p.cmdline())]
+    worker.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and err.strip() == "Error: interrupted by SIGTERM", err
+    assert not worker.is_running()
+    assert (out / "results.csv").read_text().count("\n") == 1  # the header only: the stopped run is not a row
+    assert cosim.tmp_left() == []
