@@ -44,6 +44,7 @@ _CRASHES = {
     getattr(signal, n) for n in ("SIGSEGV", "SIGBUS", "SIGILL", "SIGFPE", "SIGABRT", "SIGSYS") if hasattr(signal, n)
 }
 _POLL_S = 0.1
+_KILL_AFTER = 3  # stop signals passed on before the child is killed
 
 
 AVAILABLE = hasattr(os, "fork")
@@ -106,8 +107,9 @@ def _fork_and_wait(prepared: master.Prepared, workdir: str, progress: master.Pro
         _child(prepared, workdir, write_fd, parent, old_mask)  # never returns
     os.close(write_fd)
     start = time.perf_counter()
+    stops: list[int] = []  # the stop signals passed on
     try:
-        payload = _wait(pid, read_fd, prepared, progress, old_mask)
+        payload = _wait(pid, read_fd, prepared, progress, old_mask, stops)
     finally:
         os.close(read_fd)
     if payload is not None:
@@ -116,18 +118,21 @@ def _fork_and_wait(prepared: master.Prepared, workdir: str, progress: master.Pro
             raise value
         outcome: master.Outcome = value
         return outcome
-    return _crashed(prepared, _status(pid), time.perf_counter() - start)
+    return _crashed(prepared, _status(pid), time.perf_counter() - start, stops)
 
 
 def _wait(
-    pid: int, fd: int, prepared: master.Prepared, progress: master.Progress | None, old_mask: Any
+    pid: int, fd: int, prepared: master.Prepared, progress: master.Progress | None, old_mask: Any, stops: list[int]
 ) -> tuple[str, Any] | None:
     """Pass stop signals on to the child and its progress on to `progress` until it closes the pipe;
     what it sent (None: it died first)."""
 
     def forward(signum: int, frame: object) -> None:
+        # the first stops the run between samples, the second at once; a third means that the run
+        # does not come back (an FMU that hangs in a call): its process is killed, its logs repaired
+        stops.append(signum)
         with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signum)
+            os.kill(pid, signum if len(stops) < _KILL_AFTER else signal.SIGKILL)
 
     chunks: list[bytes] = []
     steps = prepared.noise.size
@@ -206,22 +211,26 @@ def _portable(exc: BaseException) -> BaseException:
         return FailureError(f"{type(exc).__name__}: {exc}")
 
 
-def _crashed(prepared: master.Prepared, status: int, wall: float) -> master.Outcome:
+def _crashed(prepared: master.Prepared, status: int, wall: float, stops: list[int]) -> master.Outcome:
     """The child died: the summary from the shared arrays, both logs repaired, the .json written."""
     done = master._samples_done(prepared.arrays)
     when = f"after the sample at t = {(done - 1) * prepared.controller.dt:g} s" if done else "before its first sample"
     fmu = Path(prepared.plant[0]).name
+    stopped = None
     if os.WIFSIGNALED(status):
         signum = os.WTERMSIG(status)
         name = interrupts.signal_name(signum)
-        if signum in _CRASHES:
+        if len(stops) >= _KILL_AFTER and signum == signal.SIGKILL:
+            stopped = stops[0]
+            error = f"the run did not stop (the FMU {fmu} hangs?) and was killed at the stop signal {len(stops)} {when}"
+        elif signum in _CRASHES:
             error = f"the FMU {fmu} crashed the run ({name}) {when}"
         else:
             error = f"the run (FMU {fmu}) was killed by {name} {when}"
     else:
         error = f"the run (FMU {fmu}) exited with status {os.WEXITSTATUS(status)} {when}"
     summary = summarize(prepared.summary, prepared.arrays, steps=done, wall_time_s=wall, error=error)
-    return master.Outcome(summary, _repair_logs(summary), None)
+    return master.Outcome(summary, _repair_logs(summary), stopped)
 
 
 def _repair_logs(summary: Any) -> str | None:

@@ -12,11 +12,11 @@ import zipfile
 
 import psutil
 import pytest
-from crash.build import CRASH_MASS, CRASH_TIME, build_crashing_fmu
+from crash.build import CRASH_MASS, CRASH_TIME, HANG_MASS, build_crashing_fmu
 from faults import Cosim, checkers_pass, failed_summary, logs, one_error_line, read_both
 
 import models
-from cosim.recorders import read_mcap_summary, read_rrd_summary
+from cosim.recorders import read_mcap, read_mcap_summary, read_rrd_summary
 
 
 @pytest.fixture
@@ -45,6 +45,32 @@ def test_an_fmu_that_crashes_is_named_with_the_simulated_time(cosim, tmp_path, c
     checkers_pass(stem)
     for stored in (read_mcap_summary(logs(stem)[1]), read_rrd_summary(logs(stem)[0])):
         assert stored["error"] == error and stored["summary"]["status"] == "failed"
+    assert cosim.tmp_left() == []
+
+
+def test_an_fmu_that_hangs_is_killed_at_the_third_ctrl_c(cosim, tmp_path, crashing_fmu):
+    stem = tmp_path / "hang"
+    proc = cosim.start(
+        "run", "--fmu", str(crashing_fmu), "--set", f"plant.parameters.mass={HANG_MASS}", "--set", "duration=5",
+        "--out", str(stem),
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not (logs(stem)[1].is_file() and read_mcap(logs(stem)[1])["t"].size == round(CRASH_TIME / 0.01)):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.1)  # until the batch before the hang is written: the FMU is in its endless step
+    for _ in range(3):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.2)  # a stuck call ignores the first two
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    error = one_error_line(err, stem)
+    assert error == (
+        f"the run did not stop (the FMU {crashing_fmu.name} hangs?) and was killed at the stop signal 3 "
+        f"after the sample at t = {CRASH_TIME:g} s"
+    )
+    failed_summary(stem, error)
+    read_both(stem)
+    checkers_pass(stem)
     assert cosim.tmp_left() == []
 
 

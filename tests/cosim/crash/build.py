@@ -1,6 +1,7 @@
 """A copy of the linear motor FMU that crashes (a NULL dereference, SIGSEGV) in the step from
-t = CRASH_TIME when its mass is CRASH_MASS: the shipped sources, built by models/build.py with the
-test's wrapper of instance_do_step linked in (`-Wl,--wrap`); nothing of it is in the shipped FMU."""
+t = CRASH_TIME when its mass is CRASH_MASS, and hangs in that step when its mass is HANG_MASS: the
+shipped sources, built by models/build.py with the test's wrapper of instance_do_step linked in
+(`-Wl,--wrap`); nothing of it is in the shipped FMU."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 from models import build
 
 CRASH_MASS = 4.321
+HANG_MASS = 4.322  # that step never returns instead
 CRASH_TIME = 2.5
 _WRAPPER = Path(__file__).resolve().parent / "crash_step.c"
 
