@@ -77,7 +77,9 @@ def run(
     if not no_logs and (s.logs.rrd or s.logs.mcap):
         check_run_logs(s, kind, out_path)
     with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
-        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out_path, progress=progress)
+        result = run_scenario(
+            s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out_path, progress=progress, isolated=True
+        )
     if json_out:
         click.echo(result.summary.to_json(indent=None))
     else:

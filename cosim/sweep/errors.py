@@ -1,5 +1,5 @@
-"""How a sweep ends badly: bad input before any run (2), a worker process that died (1), or runs
-that failed (1, after every other run was done and recorded)."""
+"""How a sweep ends badly: bad input before any run (2), or runs that failed (1, after every other
+run was done and recorded; a worker that crashed is one failed run, and a new worker takes over)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,6 @@ from cosim.errors import FailureError, InputError
 
 class SweepError(InputError):
     """A sweep that cannot start: a bad --vary item, or an output folder of another sweep."""
-
-
-class SweepFailed(FailureError):
-    """The sweep stopped (a worker process died); the rows written so far stay, start it again to resume."""
 
 
 class RunsFailed(FailureError):
