@@ -26,7 +26,7 @@ from cosim import interrupts
 from cosim.errors import FailureError
 from cosim.interrupts import StopRequest as _StopRequest
 from cosim.recorders import Recorder, RecorderError, open_recorders
-from cosim.scenario import Scenario
+from cosim.scenario import Scenario, ScenarioError
 from cosim.session import Session as Session  # master.Session, as before
 from cosim.signals import RunInfo, Signals
 from cosim.summary import RunSummary, SummaryInputs, summarize
@@ -83,6 +83,8 @@ def plant_path(scenario: Scenario, fmu: Path | None = None) -> Path:
 def build_controller(scenario: Scenario, kind: str | None = None) -> ctl.Controller:
     """The scenario's controller of `kind` (default: the scenario's), its by_kind settings applied."""
     spec = scenario.controller_for(kind)
+    if spec.kind in scenario.kind_errors:
+        raise ScenarioError(scenario.kind_errors[spec.kind])
     return ctl.make_controller(spec.kind, spec.model.lti(), spec.settings)
 
 

@@ -93,7 +93,21 @@ def load(
     tuned = _tuned(raw, scenario.controller.by_kind, base_dir, src)
     scenario = replace(scenario, controller=controller, source=text, base_dir=base_dir, tuned=tuned)
     _check(scenario, src)
-    return scenario
+    return replace(scenario, kind_errors=_other_kind_errors(scenario, src))
+
+
+def _other_kind_errors(s: Scenario, src: Source) -> dict[str, str]:
+    """For each kind that a run may choose instead of the scenario's and that no by_kind table tunes:
+    the error its controller would raise, at its scenario key (found now, while the lines are known)."""
+    errors = {}
+    for kind in KINDS:
+        if kind == s.controller.kind or kind in s.tuned:
+            continue
+        try:
+            _check_sizes(s, s.controller, kind, ("controller",), src)
+        except ScenarioError as exc:
+            errors[kind] = f"{exc} (for controller kind {kind!r})"
+    return errors
 
 
 def load_model(path: Path) -> ModelSpec:

@@ -140,6 +140,9 @@ class Scenario:
     base_dir: Path | None = field(default=None, metadata=FILLED_BY_LOADER)
     # The controller per kind, with its [controller.by_kind.KIND] keys applied.
     tuned: dict[str, ControllerSpec] = field(default_factory=dict, metadata=FILLED_BY_LOADER)
+    # The error, naming its key and line, that the [controller] settings give as another kind than
+    # the scenario's (a run may choose any kind): raised when a run of that kind starts.
+    kind_errors: dict[str, str] = field(default_factory=dict, metadata=FILLED_BY_LOADER)
 
     def controller_for(self, kind: str | None = None) -> ControllerSpec:
         """The controller for `kind` (default: the scenario's), with its by_kind keys applied."""

@@ -161,3 +161,18 @@ def test_a_set_fmu_path_is_relative_to_the_working_directory(private_tmp):
     (private_tmp / "sub" / "s.toml").write_text(text, encoding="utf-8")
     assert scenario.load(str(private_tmp / "sub" / "s.toml")).fmu_path() == private_tmp / "sub" / "lm.fmu"
     assert scenario.load("sub/s.toml", ["plant.fmu=lm.fmu"]).fmu_path() == private_tmp / "lm.fmu"
+
+
+def test_a_size_error_of_another_kind_chosen_on_the_command_line_names_its_key(private_tmp):
+    """The [controller] settings suit the scenario's kind (EOMPC: 2 estimated states) but not the kind
+    that `--controller` picks (3 states): one line at the key, before any work."""
+    sets = ["controller.kind='eompc'", "controller.estimator.gain=[]", "controller.estimator.poles=[0.5, 0.6]"]
+    args = [arg for item in sets for arg in ("--set", item)]
+    assert cosim("run", "paper", *args, "--no-logs").exit_code == 0  # as its own kind it runs
+    result = cosim("run", "paper", *args, "--controller", "offset-free-eompc", "--no-logs")
+    assert_error(
+        result,
+        "scenario 'paper': controller.estimator.poles (from --set): estimator poles: expected a size for 3 "
+        "estimated states but found 2 (for controller kind 'offset-free-eompc')",
+    )
+    assert not (private_tmp / "logs").exists()
