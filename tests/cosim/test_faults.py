@@ -10,6 +10,8 @@ fixed sleep alone.
 from __future__ import annotations
 
 import signal
+import subprocess
+import sys
 import time
 
 import psutil
@@ -138,11 +140,27 @@ def test_ctrl_c_while_python_imports_is_one_line(cosim):
 
 
 def test_logs_that_cannot_be_opened_after_the_fmu_was_extracted_leave_nothing(cosim):
-    """The recorders open after the FMU: an unwritable --out is one line, and the FMU's folder goes."""
+    """The CLI refuses an unwritable --out before any work (exit 2). Past that check (the library
+    call, or a folder that went away since) the recorders open after the FMU: one error, and the
+    FMU's folder goes."""
     result = cosim.run("run", "--out", "/proc/nope/run")
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert result.stderr.strip() == (
-        "Error: cannot write the logs /proc/nope/run.*: [Errno 2] No such file or directory: '/proc/nope'"
+        "Error: --out: folder '/proc/nope' cannot be written: it cannot be created there; "
+        "expected a folder you can write to"
+    )
+    script = (
+        "from pathlib import Path\n"
+        "from cosim import master, scenario\n"
+        "try:\n"
+        "    master.run(scenario.load('motor'), out=Path('/proc/nope/run'))\n"
+        "except master.RecorderError as exc:\n"
+        "    print(exc)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=cosim.env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == (
+        "cannot write the logs /proc/nope/run.*: [Errno 2] No such file or directory: '/proc/nope'"
     )
     assert cosim.tmp_left() == []
 

@@ -177,7 +177,8 @@ def test_an_unknown_builtin_plant_is_one_line(cosim):
     result = cosim.run("run", "--set", "plant.fmu=builtin:nosuch", "--no-logs")
     assert result.returncode == 2
     assert one_error_line(result.stderr, None) == (
-        "plant.fmu = 'builtin:nosuch': no such built-in plant, expected builtin:linear_motor or builtin:flexible_axis"
+        "scenario 'motor': plant.fmu (from --set): unknown built-in plant 'nosuch', expected one of "
+        "builtin:linear_motor, builtin:flexible_axis or an FMU path"
     )
     assert cosim.tmp_left() == []
 
