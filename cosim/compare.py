@@ -13,7 +13,7 @@ from cosim.scenario import KINDS, Scenario
 PUBLISHED: dict[str, dict[str, Any]] = {
     "offset-free-eompc": {"energy_A2": 122.52, "rms_error_m": 1e-6, "motion_time": "guaranteed"},
     "eompc": {"energy_A2": 139.04, "rms_error_m": 1e-3, "motion_time": "guaranteed"},
-    "offset-free-mpc": {"energy_A2": 200.81, "rms_error_m": 1e-6, "motion_time": "approximately"},
+    "offset-free-mpc": {"energy_A2": 200.81, "rms_error_m": 1e-6, "motion_time": "approximate"},
 }
 """Table I of the paper, as published (docs/conventions.md §1): figures of the paper's linear motor."""
 

@@ -25,6 +25,7 @@ import numpy as np
 import controller as ctl
 from cosim import fmu as fmu_mod
 from cosim.errors import FailureError
+from cosim.pacing import Pacer
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario
 from cosim.signals import RunInfo, Signals
@@ -101,9 +102,11 @@ def run(
     out: Path | None = None,
     progress: Progress | None = None,
     session: Session | None = None,
+    realtime: float | None = None,
 ) -> RunResult:
-    """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says).
-    With a `session`, the FMU instance and the prepared controller are reused from earlier runs."""
+    """Run one co-simulation. `logs`: which of "rrd", "mcap" (and "live") to write (None: as the scenario
+    says). With a `session`, the FMU instance and the prepared controller are reused from earlier runs.
+    `realtime`: pace the loop at that factor of real time (`cosim.pacing`; None: as fast as it goes)."""
     kind = kind or scenario.controller.kind
     controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
     path = plant_path(scenario, fmu)
@@ -115,8 +118,9 @@ def run(
     else:
         plant_context = fmu_mod.Plant(path, mapping, scenario.plant.parameters)
     prepared = _prepare(scenario, kind, controller, path, logs, out)
+    pacer = Pacer(controller.dt, realtime) if realtime else None
     with plant_context as plant:
-        summary, closing_error = _execute(prepared, plant, progress)
+        summary, closing_error = _execute(prepared, plant, progress, pacer)
     if summary.status != "ok":
         raise RunFailed(summary.error or "the run failed", summary)
     if closing_error is not None:
@@ -173,7 +177,9 @@ def _prepare(
     )
 
 
-def _execute(run: _Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> tuple[RunSummary, str | None]:
+def _execute(
+    run: _Prepared, plant: fmu_mod.Plant, progress: Progress | None, pacer: Pacer | None = None
+) -> tuple[RunSummary, str | None]:
     """The loop, then the summary and the closed logs, whatever stopped the loop. Returns the summary
     and the first error in finalising the logs."""
     recorders = open_recorders(run.log_kinds, run.stem, run.info) if run.stem is not None else []
@@ -181,7 +187,7 @@ def _execute(run: _Prepared, plant: fmu_mod.Plant, progress: Progress | None) ->
     start = time.perf_counter()
     try:
         with _StopRequest().installed() as stop:
-            _loop(run, plant, recorders, progress, stop)
+            _loop(run, plant, recorders, progress, stop, pacer)
     except KeyboardInterrupt:
         error = f"interrupted at t = {_samples_done(run.arrays) * run.controller.dt:g} s"
     except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
@@ -192,7 +198,8 @@ def _execute(run: _Prepared, plant: fmu_mod.Plant, progress: Progress | None) ->
     finally:
         wall = time.perf_counter() - start
         steps = run.noise.size if error is None else _samples_done(run.arrays)
-        summary = summarize(run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error)
+        misses = None if pacer is None else pacer.misses
+        summary = summarize(run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error, deadline_misses=misses)
         closing_error = _finalise(recorders, summary)
     return summary, closing_error
 
@@ -293,7 +300,12 @@ def _finalise(recorders: Sequence[Recorder], summary: RunSummary) -> str | None:
 
 
 def _loop(
-    run: _Prepared, plant: fmu_mod.Plant, recorders: Sequence[Recorder], progress: Progress | None, stop: _StopRequest
+    run: _Prepared,
+    plant: fmu_mod.Plant,
+    recorders: Sequence[Recorder],
+    progress: Progress | None,
+    stop: _StopRequest,
+    pacer: Pacer | None = None,
 ) -> None:
     controller, moves, noise, a = run.controller, run.moves, run.noise, run.arrays
     dt, steps = controller.dt, noise.size
@@ -303,7 +315,7 @@ def _loop(
     controller.reset(y0)
     every = max(1, steps // 100)
     clock = time.perf_counter
-    for k in range(steps):
+    for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
         t = k * dt

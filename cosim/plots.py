@@ -33,7 +33,7 @@ def write_figures(runs: Sequence[RunResult], scenario: Scenario, out: Path) -> l
             for r in runs
         }
     )
-    paths = [_fig4(runs, out / "fig4-motion.png", bounds)]
+    paths = [_fig4(runs, out / "fig4-motion.png", bounds, position_label(scenario))]
     with_estimate = [r for r in runs if np.isfinite(r.arrays["disturbance_estimate"]).any()]
     if with_estimate:
         arrival = max((m.time + m.motion_time for m in scenario.moves), default=0.0)
@@ -42,7 +42,18 @@ def write_figures(runs: Sequence[RunResult], scenario: Scenario, out: Path) -> l
     return paths
 
 
-def _fig4(runs: Sequence[RunResult], path: Path, bounds: list[tuple[float, float]]) -> Path:
+# What the position output of each built-in plant measures.
+_MEASURED = {"linear_motor": "carriage position", "flexible_axis": "load position"}
+
+
+def position_label(scenario: Scenario) -> str:
+    """What the plotted position is: named for a built-in plant, else by its FMU variable."""
+    known = _MEASURED.get(scenario.builtin_plant or "")
+    return known or f"position ({scenario.plant.variables.position})"
+
+
+def fig4(runs: Sequence[RunResult], bounds: list[tuple[float, float]], position: str) -> Figure:
+    """Fig. 4 of the runs; `position` names what the position panel shows (`position_label`)."""
     fig = Figure(figsize=(8, 9.5), constrained_layout=True)
     ax = fig.subplots(4, 1, sharex=True)
     a0 = runs[0].arrays
@@ -56,7 +67,7 @@ def _fig4(runs: Sequence[RunResult], path: Path, bounds: list[tuple[float, float
         ax[2].step(a["t"], a["current"], where="post", **st)
         ax[3].plot(a["t"], (a["position_ref"] - a["position_true"]) * 1e3, **st)
     ax[1].set_ylabel("position [m]")
-    ax[1].set_title("(b) carriage position", loc="left", fontsize=9)
+    ax[1].set_title(f"(b) {position}", loc="left", fontsize=9)
     ax[1].legend(fontsize=8, loc="lower right")
     for u_min, u_max in bounds:
         ax[2].axhline(u_min, color="0.6", lw=0.8)
@@ -69,7 +80,11 @@ def _fig4(runs: Sequence[RunResult], path: Path, bounds: list[tuple[float, float
     ax[3].set_xlabel("time [s]")
     for a in ax:
         a.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=110)
+    return fig
+
+
+def _fig4(runs: Sequence[RunResult], path: Path, bounds: list[tuple[float, float]], position: str) -> Path:
+    fig4(runs, bounds, position).savefig(path, dpi=110)
     return path
 
 

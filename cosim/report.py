@@ -11,6 +11,7 @@ import numpy as np
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 from cosim.summary import RunSummary
 
@@ -37,12 +38,20 @@ def _us(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e6:.0f} us"
 
 
+def _amperes(x: float | None, controller: str) -> str:
+    if x is None or not np.isfinite(x):
+        return f"none ({controller} has no disturbance estimate)"
+    return f"{x:.4f} A"
+
+
 def print_run(s: RunSummary, console: Console | None = None) -> None:
     console = console or _console()
-    table = Table(title=f"{s.scenario} / {s.controller}", show_header=False, title_justify="left")
+    console.print(Text(f"{s.scenario} / {s.controller}"))  # a title of its own: rich pads a table's
+    table = Table(show_header=False)
     table.add_column("figure")
     table.add_column("value", justify="right")
     rows: list[tuple[str, str]] = [
+        ("plant FMU", s.fmu),
         ("energy sum u^2", f"{s.energy_A2:.2f} A^2"),
         ("RMS error, last window (measured / true)", f"{_um(s.rms_error_m)} / {_um(s.rms_error_true_m)}"),
         ("max |u|", f"{s.max_abs_current_A:.3f} A"),
@@ -55,14 +64,16 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
         if m.planned_motion_time_s is not None:
             note = " (time-optimal: requested time too short)" if m.time_optimal else ""
             rows.append(("  motion time achieved", _s(m.planned_motion_time_s) + note))
-    if s.final_disturbance_estimate_A is not None:
-        rows.append(("final disturbance estimate", f"{s.final_disturbance_estimate_A:.4f} A"))
+    if s.steps:
+        rows.append(("final disturbance estimate", _amperes(s.final_disturbance_estimate_A, s.controller)))
     if s.final_disturbance_acting_A is not None:
         rows.append(("final disturbance acting", f"{s.final_disturbance_acting_A:.4f} A"))
     t = s.controller_time_s
     rows.append(("controller step median / p99 / max", f"{_us(t.median)} / {_us(t.p99)} / {_us(t.max)}"))
     rows.append(("QPs per step (mean / max)", f"{s.qps_per_step:.2f} / {s.max_qps_per_step}"))
     rows.append(("real-time factor", f"{s.real_time_factor:.0f}x"))
+    if s.deadline_misses is not None:
+        rows.append(("deadline misses (--realtime)", f"{s.deadline_misses} of {s.steps} samples"))
     for kind in ("rrd", "mcap", "summary"):
         if s.logs.get(kind):
             rows.append((f"log ({kind})", str(s.logs[kind])))
@@ -83,7 +94,8 @@ def print_comparison(result: Comparison, console: Console | None = None) -> None
         if published is not None
         else f"The three controllers on '{scenario}'"
     )
-    table = Table(title=escape(title), title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
+    console.print(Text(title))
+    table = Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False)
     for col in ("controller", "energy [A^2]", "RMS error", "at arrival", "motion time", "max |u|"):
         table.add_column(col, justify="left" if col == "controller" else "right")
     for r in result.runs:
@@ -154,9 +166,8 @@ def _variable_row(v: Any) -> tuple[str, ...]:
 
 def print_identification(result: Identification, path: Path, console: Console | None = None) -> None:
     console = console or _console()
-    table = Table(
-        title=f"model of {Path(result.fmu).name}, order {result.order}", show_header=False, title_justify="left"
-    )
+    console.print(Text(f"model of {Path(result.fmu).name}, order {result.order}"))
+    table = Table(show_header=False)
     table.add_column("figure")
     table.add_column("value", justify="right")
     for i, p in enumerate(result.poles):

@@ -76,6 +76,7 @@ class RunSummary:
     max_qps_per_step: int
     real_time_factor: float
     wall_time_s: float
+    deadline_misses: int | None = None  # with --realtime: samples whose work ended after their deadline
     status: str = "ok"  # "ok" or "failed"
     error: str | None = None
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
@@ -108,7 +109,13 @@ class SummaryInputs:
 
 
 def summarize(
-    inputs: SummaryInputs, arrays: dict[str, np.ndarray], *, steps: int, wall_time_s: float, error: str | None = None
+    inputs: SummaryInputs,
+    arrays: dict[str, np.ndarray],
+    *,
+    steps: int,
+    wall_time_s: float,
+    error: str | None = None,
+    deadline_misses: int | None = None,
 ) -> RunSummary:
     """The summary of the first `steps` samples of a run (fewer than planned when it failed, with the
     `error` that stopped it)."""
@@ -139,6 +146,7 @@ def summarize(
         max_qps_per_step=int(np.max(a["qps"])) if steps else 0,
         real_time_factor=sim / wall_time_s if wall_time_s > 0 else math.inf,
         wall_time_s=wall_time_s,
+        deadline_misses=deadline_misses,
         status="ok" if error is None else "failed",
         error=error,
         logs=dict(inputs.logs),

@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import tempfile
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 from models import codegen
@@ -68,13 +69,23 @@ def source_files(plant: str = "linear_motor", fmi_version: int = 2) -> list[Path
     return files + [_PACKAGE / "build.py", _PACKAGE / "codegen.py"]
 
 
-def ensure_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path | None = None) -> Path:
-    """Return the FMU, building it first when it is missing or older than any of its sources."""
+def ensure_fmu(
+    plant: str = "linear_motor",
+    fmi_version: int = 2,
+    out_dir: Path | None = None,
+    announce: Callable[[str], object] | None = None,
+) -> Path:
+    """Return the FMU, building it first when it is missing or older than any of its sources;
+    `announce` gets a line before a build (``Building linear_motor.fmu (first run) ...``)."""
     target = fmu_path(plant, fmi_version, out_dir)
+    why = "first run"
     if target.is_file():
         newest = max(p.stat().st_mtime for p in source_files(plant, fmi_version))
         if target.stat().st_mtime >= newest:
             return target
+        why = "its sources changed"
+    if announce is not None:
+        announce(f"Building {target.name} ({why}) into {target.parent} ...")
     return build_fmu(plant, fmi_version, out_dir)
 
 

@@ -58,6 +58,9 @@ class _Group(click.Group):
         debug = "--debug" in (sys.argv[1:] if args is None else args)
         try:
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.NoArgsIsHelpError as exc:  # bare `cosim`, `cosim scenario`: help, as git does
+            click.echo(exc.ctx.get_help())
+            sys.exit(0)
         except click.Abort:
             click.echo("Error: interrupted", err=True)
             sys.exit(1)

@@ -37,7 +37,13 @@ def view(log: Path, web: bool, port: int) -> None:
 
 @click.group()
 def scenario() -> None:
-    """Built-in scenarios."""
+    """Built-in scenarios: list them, print one as TOML to start a file of one's own.
+
+    \b
+    Examples:
+      cosim scenario list
+      cosim scenario show motor > my.toml
+    """
 
 
 @scenario.command("show")
@@ -56,7 +62,12 @@ def scenario_show(name: str) -> None:
 
 @scenario.command("list")
 def scenario_list() -> None:
-    """List the built-in scenarios."""
+    """List the built-in scenarios, each with its description.
+
+    \b
+    Example:
+      cosim scenario list
+    """
     from cosim.scenario import BUILTIN_SCENARIOS, load
 
     for name in BUILTIN_SCENARIOS:

@@ -8,16 +8,18 @@ from typing import Any
 
 import click
 
-from cosim.cli.common import assignments, progress_bar, progress_enabled
+from cosim.cli.common import UsageFailure, assignments, progress_bar, progress_enabled
 
 
 @click.command()
 @click.option("--out", type=click.Path(path_type=Path), help="Folder for the .fmu files (default: the user cache).")
 def build(out: Path | None) -> None:
-    """Build the plant FMUs (FMI 2.0 and 3.0) from their C sources.
+    """Build the plant FMUs (FMI 2.0 and 3.0) from their C sources, into the user cache
+    ($COSIM_FMU_DIR, else $XDG_CACHE_HOME/offset-free-eompc/fmus, else ~/.cache/...) or --out.
 
     \b
-    Example:
+    Examples:
+      cosim build
       cosim build --out build/fmus
     """
     import models
@@ -27,17 +29,47 @@ def build(out: Path | None) -> None:
 
 
 @click.command()
-@click.argument("fmu", type=click.Path(path_type=Path))
-def inspect(fmu: Path) -> None:
-    """Show an FMU's FMI version, kinds and variables.
+@click.argument("fmu")
+@click.option(
+    "--fmi-version",
+    type=click.Choice(["2", "3"]),
+    default="2",
+    show_default=True,
+    help="Of a built-in plant (builtin:NAME): FMI 2.0 or 3.0.",
+)
+def inspect(fmu: str, fmi_version: str) -> None:
+    """Show an FMU's FMI version, kinds and variables. FMU is a file, or builtin:NAME for a plant
+    of models/ (built into the cache first when needed).
 
     \b
-    Example:
-      cosim inspect linear_motor.fmu
+    Examples:
+      cosim inspect builtin:linear_motor
+      cosim inspect builtin:flexible_axis --fmi-version 3
+      cosim inspect my_axis.fmu
     """
     from cosim.report import print_fmu
 
-    print_fmu(fmu)
+    print_fmu(fmu_file(fmu, int(fmi_version)))
+
+
+def fmu_file(name: str, fmi_version: int = 2) -> Path:
+    """The file of `name`: a path, or builtin:NAME built (when needed) with a word on stderr."""
+    import models
+    from cosim.scenario import BUILTIN_FMU_PREFIX
+
+    choices = ", ".join(f"{BUILTIN_FMU_PREFIX}{plant}" for plant in models.PLANTS)
+    if name.startswith(BUILTIN_FMU_PREFIX):
+        plant = name[len(BUILTIN_FMU_PREFIX) :]
+        if plant not in models.PLANTS:
+            raise UsageFailure(f"unknown built-in plant {name!r}: expected one of {choices}")
+        return models.ensure_fmu(plant, fmi_version, announce=lambda line: click.echo(line, err=True))
+    builtin = {models.fmu_path(p, v).name: f"{BUILTIN_FMU_PREFIX}{p}" for p in models.PLANTS for v in (2, 3)}
+    if not Path(name).exists() and Path(name).name in builtin:  # the file name of a built-in plant's FMU
+        version = " --fmi-version 3" if "_fmi3" in name else ""
+        raise UsageFailure(
+            f"FMU {name!r} does not exist; the built-in plant is `cosim inspect {builtin[Path(name).name]}{version}`"
+        )
+    return Path(name)
 
 
 @click.command()

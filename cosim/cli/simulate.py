@@ -3,12 +3,54 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from cosim.cli.common import load_scenario, progress_bar, progress_enabled
-from cosim.scenario import KINDS
+from cosim.cli.common import UsageFailure, load_scenario, progress_bar, progress_enabled
+from cosim.scenario import KINDS, Scenario
+
+if TYPE_CHECKING:
+    from cosim.recorders.live import LiveViewer
+
+
+def announce_build(scenario: Scenario, fmu: Path | None = None) -> None:
+    """Build the scenario's built-in FMU if it must be, saying so on stderr (it takes a few seconds)."""
+    if fmu is None and scenario.builtin_plant is not None:
+        import models
+
+        models.ensure_fmu(
+            scenario.builtin_plant, scenario.plant.fmi_version, announce=lambda line: click.echo(line, err=True)
+        )
+
+
+@contextmanager
+def live_viewer(live: bool) -> Iterator[LiveViewer | None]:
+    """The live viewer of `--live` (None without), its address told on stderr; stopped on the way out."""
+    if not live:
+        yield None
+        return
+    from cosim.recorders.live import LiveViewer
+
+    with LiveViewer.start() as viewer:
+        if viewer.url is not None:
+            click.echo(f"Live viewer at {viewer.url} (127.0.0.1 only)", err=True)
+        else:
+            click.echo(f"Live viewer: the Rerun window (streaming on 127.0.0.1:{viewer.grpc_port})", err=True)
+        yield viewer
+        click.echo("Stopping the live viewer", err=True)
+
+
+def linger(viewer: LiveViewer, seconds: float | None) -> None:
+    """Keep the live viewer after the run: `seconds`, or until Ctrl-C or its window is closed."""
+    until = "Ctrl-C" if seconds is None else f"{seconds:g} s or Ctrl-C"
+    closing = "" if viewer.mode == "web" else " or the window closed"
+    click.echo(f"Run done; the live viewer stays open until {until}{closing}", err=True)
+    viewer.wait(seconds)
 
 
 @click.command()
@@ -34,6 +76,25 @@ from cosim.scenario import KINDS
 @click.option("--out", type=click.Path(path_type=Path), help="Log file stem or folder (default: logs/).")
 @click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
 @click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
+@click.option(
+    "--live",
+    is_flag=True,
+    help="Watch the run in a Rerun viewer as it goes (native with a display, else web on 127.0.0.1).",
+)
+@click.option(
+    "--live-linger",
+    type=click.FloatRange(min=0),
+    metavar="SECONDS",
+    help="With --live: close the viewer this long after the run (default: at Ctrl-C).",
+)
+@click.option(
+    "--realtime",
+    type=click.FloatRange(min=0, min_open=True),
+    is_flag=False,
+    flag_value=1.0,
+    metavar="[FACTOR]",
+    help="Pace the loop at real time, or FACTOR times it (2: twice as fast); counts deadline misses.",
+)
 def run(
     scenario: str,
     kind: str | None,
@@ -47,6 +108,9 @@ def run(
     out: Path | None,
     no_logs: bool,
     json_out: bool,
+    live: bool,
+    live_linger: float | None,
+    realtime: float | None,
 ) -> None:
     """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
 
@@ -61,6 +125,7 @@ def run(
       cosim run motor --set moves.0.motion_time=0.3 --json
       cosim run --fmu axis.fmu --input i_q --output x_load --model axis.toml
       cosim run my.toml --out logs/trial1
+      cosim run paper --live --realtime   # watch it at real time
     """
     from cosim.fmu import map_variables
     from cosim.master import run as run_scenario
@@ -72,14 +137,25 @@ def run(
         velocity=velocity_name,
         disturbance=disturbance_name,
     )
-    with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
-        result = run_scenario(s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out, progress=progress)
-    if json_out:
-        click.echo(result.summary.to_json(indent=None))
-    else:
-        from cosim.report import print_run
+    if live_linger is not None and not live:
+        raise UsageFailure("--live-linger: expected --live with it")
+    announce_build(s, fmu)
+    logs: list[str] | None = [] if no_logs else None
+    with live_viewer(live) as viewer:
+        if viewer is not None:
+            logs = [*([] if no_logs else [k for k in ("rrd", "mcap") if getattr(s.logs, k)]), "live"]
+            out = viewer.folder / "run" if no_logs else out  # the summary file goes with the viewer
+        with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
+            result = run_scenario(s, kind=kind, fmu=fmu, logs=logs, out=out, progress=progress, realtime=realtime)
+        summary = replace(result.summary, logs={k: None for k in result.summary.logs}) if no_logs else result.summary
+        if json_out:
+            click.echo(summary.to_json(indent=None))
+        else:
+            from cosim.report import print_run
 
-        print_run(result.summary)
+            print_run(summary)
+        if viewer is not None:
+            linger(viewer, live_linger)
 
 
 @click.command()

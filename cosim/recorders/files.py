@@ -6,11 +6,13 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from cosim.recorders.base import Recorder, RecorderError
+from cosim.recorders.live import LiveRecorder
 from cosim.recorders.mcapfile import McapRecorder
 from cosim.recorders.rrd import RerunRecorder
 from cosim.signals import RunInfo
 
 RECORDER_KINDS: dict[str, type] = {"rrd": RerunRecorder, "mcap": McapRecorder}
+STREAM_KINDS: dict[str, type] = {"live": LiveRecorder}  # no file: to the viewer of cosim.recorders.live
 
 
 def open_recorders(kinds: Iterable[str], stem: Path, info: RunInfo) -> list[Recorder]:
@@ -20,7 +22,7 @@ def open_recorders(kinds: Iterable[str], stem: Path, info: RunInfo) -> list[Reco
     Example: `open_recorders(["rrd", "mcap"], Path("logs/motor-eompc-20250101T120000"), info)`.
     """
     kinds = list(dict.fromkeys(kinds))
-    unknown = [kind for kind in kinds if kind not in RECORDER_KINDS]
+    unknown = [kind for kind in kinds if kind not in RECORDER_KINDS and kind not in STREAM_KINDS]
     if unknown:
         raise RecorderError(f"log kind: expected one of {sorted(RECORDER_KINDS)} but found {unknown[0]!r}")
     stem = Path(stem)
@@ -29,7 +31,8 @@ def open_recorders(kinds: Iterable[str], stem: Path, info: RunInfo) -> list[Reco
     recorders: list[Recorder] = []
     try:
         for kind in kinds:
-            recorders.append(RECORDER_KINDS[kind](stem.with_name(f"{stem.name}.{kind}"), info))
+            factory = RECORDER_KINDS.get(kind) or STREAM_KINDS[kind]
+            recorders.append(factory(stem.with_name(f"{stem.name}.{kind}"), info))
     except BaseException as exc:
         for recorder in recorders:
             recorder.close(error=f"opening the other recorders failed: {exc}")

@@ -28,6 +28,7 @@ _BLUE = (31, 119, 180)
 _ORANGE = (255, 127, 14)
 _GREEN = (44, 160, 44)
 _RED = (214, 39, 40)
+_PURPLE = (148, 103, 189)
 
 # The plotted signals, one entity per panel: each entity logs `rr.Scalars` with one value per series
 # and row (its series names and colours are logged once, statically, as `rr.SeriesLines`).
@@ -46,7 +47,7 @@ PANELS: tuple[tuple[str, tuple[tuple[str, str, tuple[int, int, int]], ...]], ...
         "current",
         (
             ("current", "applied current u (A)", _BLUE),
-            ("current_min", "u_min (A)", _RED),
+            ("current_min", "u_min (A)", _PURPLE),
             ("current_max", "u_max (A)", _RED),
             ("current_target", "target u_ref (A)", _GREEN),
         ),

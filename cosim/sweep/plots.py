@@ -39,7 +39,7 @@ def write_figures(rows: Sequence[Row], axes: Sequence[Axis], out: Path) -> list[
     kinds = list(dict.fromkeys(r["controller"] for r in ok))
     if any(a.key == MOTION_TIME_KEY for a in axes):
         return [_energy_vs_motion_time(ok, kinds, out / "energy-vs-motion-time.png")]
-    return [_robustness(ok, kinds, out / "robustness.png")]
+    return [_robustness(ok, kinds, [a.key for a in axes], out / "robustness.png")]
 
 
 def _style(kind: str) -> dict[str, Any]:
@@ -95,20 +95,64 @@ def _plot_energy(ax: Any, kind: str, mine: list[Row], legend_crosses: bool) -> N
         )
 
 
-def _robustness(ok: list[Row], kinds: list[str], path: Path) -> Path:
-    from matplotlib.figure import Figure
+def grid_points(ok: Sequence[Row], keys: Sequence[str]) -> list[tuple[Any, ...]]:
+    """The distinct values of the varied `keys` among the rows, in the order they first appear."""
+    return list(dict.fromkeys(_at(r, keys) for r in ok))
 
-    fig = Figure(figsize=(9, 4), constrained_layout=True)
+
+def point_label(point: tuple[Any, ...], keys: Sequence[str]) -> str:
+    """The tick label of a grid point: its value (one key), else `key=value` for each key."""
+    if len(keys) == 1:
+        return f"{point[0]:g}" if isinstance(point[0], float) else str(point[0])
+    return "\n".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, point, strict=True))
+
+
+def robustness(ok: list[Row], kinds: list[str], keys: Sequence[str]) -> Any:
+    """The distributions of the RMS error and the energy: one box per grid point (the varied values
+    on the x axis) and controller (its colour)."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    points = grid_points(ok, keys)
+    fig = Figure(figsize=(max(9.0, 1.2 * len(points) * len(kinds)), 4.5), constrained_layout=True)
     panels = fig.subplots(1, 2)
+    width = 0.8 / len(kinds)
     for ax, column, label in (
         (panels[0], "rms_error_m", "RMS error [m]"),
         (panels[1], "energy_A2", "energy [A^2]"),
     ):
-        data = [[r[column] for r in ok if r["controller"] == kind and r[column] is not None] for kind in kinds]
-        ax.boxplot(data, tick_labels=[_style(k)["label"] for k in kinds])
+        for j, kind in enumerate(kinds):
+            data = [
+                [r[column] for r in ok if r["controller"] == kind and r[column] is not None and _at(r, keys) == p]
+                for p in points
+            ]
+            colour = _style(kind).get("color", f"C{j}")
+            ax.boxplot(
+                data,
+                positions=[i + (j - (len(kinds) - 1) / 2) * width for i in range(len(points))],
+                widths=width * 0.9,
+                patch_artist=True,
+                boxprops={"facecolor": colour, "alpha": 0.5},
+                medianprops={"color": "k"},
+                manage_ticks=False,
+            )
+        ax.set_xticks(range(len(points)), [point_label(p, keys) for p in points])
+        ax.set_xlabel(keys[0] if len(keys) == 1 else "grid point")
         ax.set_ylabel(label)
         ax.tick_params(axis="x", labelsize=8)
         ax.grid(True, axis="y", alpha=0.3)
     panels[0].set_yscale("log")
-    fig.savefig(path, dpi=120)
+    handles = [
+        Patch(color=_style(k).get("color", f"C{j}"), alpha=0.5, label=_style(k)["label"]) for j, k in enumerate(kinds)
+    ]
+    panels[1].legend(handles=handles, fontsize=8)
+    return fig
+
+
+def _at(row: Row, keys: Sequence[str]) -> tuple[Any, ...]:
+    return tuple(row.get(k) for k in keys)
+
+
+def _robustness(ok: list[Row], kinds: list[str], keys: Sequence[str], path: Path) -> Path:
+    robustness(ok, kinds, keys).savefig(path, dpi=120)
     return path

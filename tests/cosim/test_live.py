@@ -1,0 +1,239 @@
+"""`cosim run --live` and `--realtime`: the viewer process, the pacing, and a real browser watching."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import urllib.parse
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import master, scenario
+from cosim.pacing import Pacer
+from cosim.recorders import RecorderError, open_recorders, read_rrd
+from tests.cosim.test_viewer import CHROMIUM, CHROMIUM_ARGS
+
+URL = re.compile(r"Live viewer at (http://127\.0\.0\.1:(\d+)/\?url=(\S+)) \(127\.0\.0\.1 only\)\n")
+# Moves every 4 s, back and forth: each draws one vertical rise in the motion-time panel.
+MOVES = "".join(
+    f"\n[[moves]]\ntime = {t:g}\ntarget = {0.2 if i % 2 else 0.0}\nmotion_time = 0.6\n"
+    for i, t in enumerate(np.arange(4.0, 40.0, 4.0))
+)
+
+
+def cosim(*args: str, tmpdir: Path, **popen: object) -> subprocess.Popen[str]:
+    """`cosim ARGS` as a process without a display (so the web viewer), TMPDIR in `tmpdir`."""
+    import models
+
+    models.ensure_fmu("linear_motor", 2)  # built here: the run would say so on stderr
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    tmpdir.mkdir(exist_ok=True)
+    env["TMPDIR"] = str(tmpdir)
+    return subprocess.Popen([sys.executable, "-m", "cosim", *args], env=env, text=True, stderr=subprocess.PIPE, **popen)  # type: ignore[call-overload]
+
+
+def viewer_processes(grpc_port: str) -> list[object]:
+    psutil = pytest.importorskip("psutil")
+    found = []
+    for p in psutil.process_iter(["cmdline"]):
+        cmdline = p.info["cmdline"] or []
+        if "--port" in cmdline and grpc_port in cmdline:
+            found.append(p)
+    return found
+
+
+def grpc_port_of(url: str) -> str:
+    inner = urllib.parse.unquote(url.split("?url=", 1)[1])
+    found = re.fullmatch(r"rerun\+http://127\.0\.0\.1:(\d+)/proxy", inner)
+    assert found, inner
+    return found.group(1)
+
+
+def test_the_pacer_counts_the_samples_that_miss_their_deadline():
+    now = [0.0]
+    work = {2: 0.03, 5: 0.012}  # the wall time of each sample's work; the others take 0.001 s
+
+    def sleep(seconds):
+        assert seconds >= 0
+        now[0] += seconds
+
+    pacer = Pacer(dt=0.01, factor=1.0, clock=lambda: now[0], sleep=sleep)
+    releases = []
+    for k in pacer.paced(8):
+        releases.append(now[0])
+        now[0] += work.get(k, 0.001)
+    assert pacer.misses == 2
+    # on time: 10 ms apart; a late sample releases the next one at once, and the schedule restarts there
+    assert np.allclose(np.diff(releases), [0.01, 0.01, 0.03, 0.01, 0.01, 0.012, 0.01])
+    assert Pacer(dt=0.01, factor=2.0).period == 0.005
+    with pytest.raises(ValueError, match="positive"):
+        Pacer(dt=0.01, factor=0.0)
+
+
+def test_a_paced_run_has_the_same_values_and_counts_its_misses():
+    s = scenario.load("paper", ["duration=0.5"])
+    paced = master.run(s, logs=[], realtime=4.0)
+    free = master.run(s, logs=[])
+    assert isinstance(paced.summary.deadline_misses, int) and 0 <= paced.summary.deadline_misses <= 50
+    assert free.summary.deadline_misses is None
+    assert json.loads(free.summary.to_json())["deadline_misses"] is None
+    for name, values in free.arrays.items():
+        if name != "controller_time_s":
+            assert np.array_equal(values, paced.arrays[name], equal_nan=True), name
+
+
+def test_the_live_kind_needs_a_viewer(tmp_path, synthetic):
+    with pytest.raises(RecorderError, match="log kind 'live': no live viewer is running"):
+        open_recorders(["live"], tmp_path / "run", synthetic.info())
+
+
+def test_live_run_streams_then_lingers_and_leaves_nothing(tmp_path):
+    """A live run in a process without a display: the web viewer on 127.0.0.1 only, the files as
+    always, the viewer kept after the run until Ctrl-C (exit 0), then no process and no file left."""
+    psutil = pytest.importorskip("psutil")
+    proc = cosim(
+        "run",
+        "paper",
+        "--live",
+        "--out",
+        str(tmp_path / "run"),
+        "--json",
+        tmpdir=tmp_path / "tmp",
+        stdout=subprocess.PIPE,
+    )
+    lines = []
+    try:
+        lines = [proc.stderr.readline() for _ in range(1)]
+        found = URL.fullmatch(lines[0])
+        assert found, lines
+        port = grpc_port_of(found.group(1))
+        lines.append(proc.stderr.readline())
+        assert lines[1] == "Run done; the live viewer stays open until Ctrl-C\n"
+        (viewer,) = viewer_processes(port)
+        listening = {c.laddr.ip for c in viewer.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN}
+        assert listening == {"127.0.0.1"}
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert err == "Stopping the live viewer\n"
+    summary = json.loads(out)
+    assert summary["deadline_misses"] is None
+    assert {Path(p).name for p in summary["logs"].values()} == {"run.rrd", "run.mcap", "run.json"}
+    assert read_rrd(tmp_path / "run.rrd")["t"].size == 250
+    assert viewer_processes(port) == []
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+def test_live_linger_and_no_logs(tmp_path):
+    proc = cosim(
+        "run",
+        "paper",
+        "--live",
+        "--live-linger",
+        "0.5",
+        "--no-logs",
+        "--realtime",
+        "4",
+        tmpdir=tmp_path / "tmp",
+        stdout=subprocess.PIPE,
+        cwd=tmp_path,
+    )
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    lines = err.splitlines()
+    assert URL.fullmatch(lines[0] + "\n"), lines
+    assert lines[1:] == ["Run done; the live viewer stays open until 0.5 s or Ctrl-C", "Stopping the live viewer"]
+    assert re.search(r"│ deadline misses \(--realtime\) +│ +\d+ of 250 samples │", out), out
+    assert "log (" not in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tmp"] and list((tmp_path / "tmp").iterdir()) == []
+    assert viewer_processes(grpc_port_of(URL.fullmatch(lines[0] + "\n").group(1))) == []
+
+
+def motion_time_rises(png: bytes) -> int:
+    """The moves drawn in panel (a), motion time T (top left of the default blueprint at 1600x1000):
+    each request is a vertical rise of the blue line from 0 to the motion time, over 100 bluish
+    pixels in one or two columns (antialiased); its diagonal fall, the zero line and the legend's dot
+    have a few per column."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    image = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=np.int16)
+    h, w, _ = image.shape
+    panel = image[int(0.06 * h) : int(0.26 * h), : w // 2]
+    bluish = (panel[..., 2] - panel[..., 0] > 30).sum(axis=0)
+    columns = np.flatnonzero(bluish[:-1] + bluish[1:] > 100)
+    return int(np.count_nonzero(np.diff(columns) > 3) + 1) if columns.size else 0
+
+
+@pytest.mark.slow
+def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
+    if not CHROMIUM.is_file():
+        pytest.skip(f"{CHROMIUM} is missing: apt-get install chromium (Debian) to run the live viewer test")
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright drives the headless Chromium")
+    file = tmp_path / "moves.toml"
+    file.write_text(scenario.builtin_text("paper") + MOVES, encoding="utf-8")
+    args = ["--set", "duration=40"]
+    proc = cosim(
+        "run",
+        str(file),
+        *args,
+        "--live",
+        "--realtime",
+        "--live-linger",
+        "0",
+        "--out",
+        str(tmp_path / "live"),
+        tmpdir=tmp_path / "tmp",
+        stdout=subprocess.DEVNULL,
+    )
+    shots: list[tuple[int, bool]] = []
+    try:
+        found = URL.fullmatch(proc.stderr.readline())
+        assert found
+        with sync_api.sync_playwright() as playwright:
+            context = playwright.chromium.launch_persistent_context(
+                str(tmp_path / "chromium-profile"),
+                executable_path=str(CHROMIUM),
+                args=CHROMIUM_ARGS,
+                headless=True,
+                viewport={"width": 1600, "height": 1000},
+            )
+            try:
+                page = context.new_page()
+                page.goto(found.group(1), wait_until="load", timeout=120_000)
+                while proc.poll() is None and (not shots or shots[-1][0] == 0):
+                    time.sleep(1)
+                    shots = [(motion_time_rises(page.screenshot()), proc.poll() is None)]
+                time.sleep(6)
+                png = page.screenshot(path=str(tmp_path / "second.png"))
+                shots.append((motion_time_rises(png), proc.poll() is None))
+            finally:
+                context.close()
+    finally:
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    (first, running), (second, _) = shots
+    assert running, f"the first screenshot came after the run ({shots})"
+    assert 1 <= first < second, f"moves drawn {first} then {second}: see {tmp_path / 'second.png'}"
+    live, alone = (
+        read_rrd(tmp_path / "live.rrd"),
+        read_rrd(
+            Path(
+                master.run(scenario.load(str(file), args[1:]), logs=["rrd"], out=tmp_path / "alone").summary.logs["rrd"]
+            )
+        ),
+    )
+    assert live.keys() == alone.keys() and live["t"].size == 4000
+    for name in live:
+        if name != "solve_time_s":  # the controller's wall time
+            assert np.array_equal(live[name], alone[name], equal_nan=True), name
+    print(f"moves drawn in the live viewer: {first}, then 6 s later {second}")
