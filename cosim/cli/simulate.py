@@ -140,11 +140,8 @@ def run(
     if live_linger is not None and not live:
         raise UsageFailure("--live-linger: expected --live with it")
     announce_build(s, fmu)
-    logs: list[str] | None = [] if no_logs else None
     with live_viewer(live) as viewer:
-        if viewer is not None:
-            logs = [*([] if no_logs else [k for k in ("rrd", "mcap") if getattr(s.logs, k)]), "live"]
-            out = viewer.folder / "run" if no_logs else out  # the summary file goes with the viewer
+        logs, out = log_kinds(s, no_logs, viewer, out)
         with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
             result = run_scenario(s, kind=kind, fmu=fmu, logs=logs, out=out, progress=progress, realtime=realtime)
         summary = replace(result.summary, logs={k: None for k in result.summary.logs}) if no_logs else result.summary
@@ -156,6 +153,18 @@ def run(
             print_run(summary)
         if viewer is not None:
             linger(viewer, live_linger)
+
+
+def log_kinds(
+    s: Scenario, no_logs: bool, viewer: LiveViewer | None, out: Path | None
+) -> tuple[list[str] | None, Path | None]:
+    """The recorders of a run (None: the scenario's) and its `out`: with a live viewer, "live" too,
+    and with --no-logs the summary file that every logged run writes goes to the viewer's folder."""
+    if viewer is None:
+        return ([] if no_logs else None), out
+    if no_logs:
+        return ["live"], viewer.folder / "run"
+    return [*(k for k in ("rrd", "mcap") if getattr(s.logs, k)), "live"], out
 
 
 @click.command()

@@ -20,6 +20,7 @@ batches of `LIVE_FLUSH_PERIOD_S` simulated seconds so that the plots grow smooth
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import socket
 import subprocess
@@ -132,13 +133,11 @@ class LiveViewer:
         """End the viewer process and remove its temporary folder; idempotent."""
         if LiveViewer.active is self:
             LiveViewer.active = None
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout=10)
+        for end in (self.process.terminate, self.process.kill):  # kill if it outlasts 10 s of terminate
+            if self.process.poll() is None:
+                end()
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.process.wait(timeout=10)
         shutil.rmtree(self.folder, ignore_errors=True)
 
     def __enter__(self) -> LiveViewer:

@@ -18,7 +18,7 @@ import pytest
 from cosim import master, scenario
 from cosim.pacing import Pacer
 from cosim.recorders import RecorderError, open_recorders, read_rrd
-from tests.cosim.test_viewer import CHROMIUM, CHROMIUM_ARGS
+from tests.cosim.test_viewer import CHROMIUM, chromium_page
 
 URL = re.compile(r"Live viewer at (http://127\.0\.0\.1:(\d+)/\?url=(\S+)) \(127\.0\.0\.1 only\)\n")
 # Moves every 4 s, back and forth: each draws one vertical rise in the motion-time panel.
@@ -199,25 +199,14 @@ def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
     try:
         found = URL.fullmatch(proc.stderr.readline())
         assert found
-        with sync_api.sync_playwright() as playwright:
-            context = playwright.chromium.launch_persistent_context(
-                str(tmp_path / "chromium-profile"),
-                executable_path=str(CHROMIUM),
-                args=CHROMIUM_ARGS,
-                headless=True,
-                viewport={"width": 1600, "height": 1000},
-            )
-            try:
-                page = context.new_page()
-                page.goto(found.group(1), wait_until="load", timeout=120_000)
-                while proc.poll() is None and (not shots or shots[-1][0] == 0):
-                    time.sleep(1)
-                    shots = [(motion_time_rises(page.screenshot()), proc.poll() is None)]
-                time.sleep(6)
-                png = page.screenshot(path=str(tmp_path / "second.png"))
-                shots.append((motion_time_rises(png), proc.poll() is None))
-            finally:
-                context.close()
+        with chromium_page(sync_api, tmp_path / "chromium-profile") as page:
+            page.goto(found.group(1), wait_until="load", timeout=120_000)
+            while proc.poll() is None and (not shots or shots[-1][0] == 0):
+                time.sleep(1)
+                shots = [(motion_time_rises(page.screenshot()), proc.poll() is None)]
+            time.sleep(6)
+            png = page.screenshot(path=str(tmp_path / "second.png"))
+            shots.append((motion_time_rises(png), proc.poll() is None))
     finally:
         _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,26 @@ CHROMIUM_ARGS = [
 # The colours of the series the default blueprint shows: plots drawn with the run's data have them,
 # the loading screen, the welcome screen and a blank page do not.
 SERIES_COLOURS = sorted({colour for _, _, _, colour in SERIES if colour != (150, 150, 150)})
+
+
+@contextmanager
+def chromium_page(sync_api, profile: Path, route=None):
+    """A page of the headless Debian Chromium (1600 x 1000), its profile in `profile`; `route`, if
+    given, sees every request."""
+    with sync_api.sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=str(CHROMIUM),
+            args=CHROMIUM_ARGS,
+            headless=True,
+            viewport={"width": 1600, "height": 1000},
+        )
+        try:
+            if route is not None:
+                context.route("**/*", route)
+            yield context.new_page()
+        finally:
+            context.close()
 
 
 def series_pixels(png: bytes) -> dict[tuple[int, int, int], int]:
@@ -92,33 +113,22 @@ def test_the_web_viewer_draws_the_recording_with_the_default_blueprint(recorded_
             route.abort()
 
     SCREENSHOT.parent.mkdir(exist_ok=True)
-    with viewer.serve_web(recorded_rrd) as web, sync_api.sync_playwright() as playwright:
-        context = playwright.chromium.launch_persistent_context(
-            str(tmp_path / "chromium-profile"),
-            executable_path=str(CHROMIUM),
-            args=CHROMIUM_ARGS,
-            headless=True,
-            viewport={"width": 1600, "height": 1000},
-        )
-        try:
-            context.route("**/*", loopback_only)
-            page = context.new_page()
-            console: list[str] = []
-            page.on("console", lambda message: console.append(message.text))
-            page.goto(web.url, wait_until="load", timeout=120_000)
-            deadline = time.monotonic() + 240
-            found: dict = {}
-            while time.monotonic() < deadline:
-                time.sleep(3)
-                png = page.screenshot()
-                found = series_pixels(png)
-                if sum(n > 150 for n in found.values()) >= 4:  # four series colours drawn as plot lines
-                    break
-            time.sleep(5)  # let the last frames of the layout settle
-            png = page.screenshot(path=str(SCREENSHOT))
+    profile = tmp_path / "chromium-profile"
+    with viewer.serve_web(recorded_rrd) as web, chromium_page(sync_api, profile, loopback_only) as page:
+        console: list[str] = []
+        page.on("console", lambda message: console.append(message.text))
+        page.goto(web.url, wait_until="load", timeout=120_000)
+        deadline = time.monotonic() + 240
+        found: dict = {}
+        while time.monotonic() < deadline:
+            time.sleep(3)
+            png = page.screenshot()
             found = series_pixels(png)
-        finally:
-            context.close()
+            if sum(n > 150 for n in found.values()) >= 4:  # four series colours drawn as plot lines
+                break
+        time.sleep(5)  # let the last frames of the layout settle
+        png = page.screenshot(path=str(SCREENSHOT))
+        found = series_pixels(png)
     drawn = sum(n > 150 for n in found.values())
     assert drawn >= 4, (
         f"the viewer did not draw the recording (series colours {found}, {distinct_colours(png)} distinct colours); "
