@@ -30,11 +30,11 @@ import urllib.parse
 import urllib.request
 import uuid
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import rerun as rr
 
-from cosim.recorders.base import BufferedRecorder, RecorderError
+from cosim.recorders.base import Batch, BufferedRecorder, RecorderError
 from cosim.recorders.rrd import RerunRecorder
 from cosim.recorders.rrd_layout import APPLICATION_ID, default_blueprint
 from cosim.signals import RunInfo
@@ -190,8 +190,30 @@ class LiveRecorder(RerunRecorder):
         self._batches = 0
         self._recording_id = str(uuid.uuid4())
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=self._recording_id, send_properties=True)
-        self._rec.connect_grpc(live.grpc_url, default_blueprint=default_blueprint())
-        self._write_header()
+        self._lost: str | None = None  # why the viewer stopped taking the stream
+        try:
+            self._rec.connect_grpc(live.grpc_url, default_blueprint=default_blueprint())
+            self._write_header()
+        except RuntimeError as exc:  # the SDK's error when the viewer does not take the stream
+            self._rec.disconnect()
+            raise RecorderError(f"the live viewer at {live.grpc_url} does not take the run: {exc}") from exc
+
+    # A viewer that goes away during the run (its window closed) ends the stream, not the run.
+    def _write(self, batch: Batch) -> None:
+        if self._lost is None:
+            try:
+                super()._write(batch)
+            except RuntimeError as exc:
+                self._lost = str(exc)
+
+    def _write_end(self, summary: dict[str, Any] | None, error: str | None) -> None:
+        if self._lost is None:
+            with contextlib.suppress(RuntimeError):
+                super()._write_end(summary, error)
+
+    def _release(self) -> None:
+        with contextlib.suppress(RuntimeError):
+            super()._release()
 
     def _complete(self) -> None:
         """Nothing to finish: no file."""

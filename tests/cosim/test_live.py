@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -28,12 +29,14 @@ MOVES = "".join(
 )
 
 
-def cosim(*args: str, tmpdir: Path, **popen: object) -> subprocess.Popen[str]:
-    """`cosim ARGS` as a process without a display (so the web viewer), TMPDIR in `tmpdir`."""
+def cosim(*args: str, tmpdir: Path, env: dict[str, str] | None = None, **popen: object) -> subprocess.Popen[str]:
+    """`cosim ARGS` as a process, without a display (so the web viewer) unless `env` has one, TMPDIR
+    in `tmpdir`."""
     import models
 
     models.ensure_fmu("linear_motor", 2)  # built here: the run would say so on stderr
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    no_display = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env = dict(no_display if env is None else env)
     tmpdir.mkdir(exist_ok=True)
     env["TMPDIR"] = str(tmpdir)
     return subprocess.Popen([sys.executable, "-m", "cosim", *args], env=env, text=True, stderr=subprocess.PIPE, **popen)  # type: ignore[call-overload]
@@ -226,3 +229,69 @@ def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
         if name != "solve_time_s":  # the controller's wall time
             assert np.array_equal(live[name], alone[name], equal_nan=True), name
     print(f"moves drawn in the live viewer: {first}, then 6 s later {second}")
+
+
+@pytest.fixture
+def x_display(tmp_path):
+    """A virtual X display (Xvfb), for the native viewer."""
+    if not shutil.which("Xvfb"):
+        pytest.skip("Xvfb is missing: apt-get install xvfb mesa-vulkan-drivers (Debian) to run the native viewer test")
+    number = next(n for n in range(90, 200) if not Path(f"/tmp/.X11-unix/X{n}").exists())
+    server = subprocess.Popen(
+        ["Xvfb", f":{number}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while not Path(f"/tmp/.X11-unix/X{number}").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_with_a_display_the_run_streams_to_the_native_viewer_until_its_window_closes(tmp_path, x_display):
+    """(What the window draws is not checked: on Xvfb, software Vulkan presents a black window.)"""
+    psutil = pytest.importorskip("psutil")
+    env = {**os.environ, "DISPLAY": x_display}
+    proc = cosim(
+        "run", "paper", "--live", "--realtime", "--no-logs", tmpdir=tmp_path / "tmp", stdout=subprocess.PIPE, env=env
+    )
+    try:
+        line = proc.stderr.readline()
+        found = re.fullmatch(r"Live viewer: the Rerun window \(streaming on 127\.0\.0\.1:(\d+)\)\n", line)
+        assert found, line
+        (viewer,) = viewer_processes(found.group(1))
+        listening = {c.laddr.ip for c in viewer.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN}
+        assert listening == {"127.0.0.1"}
+        assert proc.stderr.readline() == ("Run done; the live viewer stays open until Ctrl-C or the window closed\n")
+        viewer.terminate()  # as closing its window does: the command ends without a Ctrl-C
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert err == "Stopping the live viewer\n"
+    assert "deadline misses (--realtime)" in out
+    assert viewer_processes(found.group(1)) == []
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+def test_a_viewer_that_goes_away_ends_the_stream_not_the_run(tmp_path):
+    import threading
+
+    from cosim.recorders.live import LiveViewer
+
+    with LiveViewer.start("web") as live:
+        closer = threading.Timer(0.8, live.process.kill)  # as if its window were closed mid-run
+        closer.start()
+        result = master.run(scenario.load("paper"), logs=["rrd", "live"], out=tmp_path / "run", realtime=1.0)
+        closer.join()
+        assert live.wait(5) == "closed"
+    assert result.summary.status == "ok"
+    assert read_rrd(tmp_path / "run.rrd")["t"].size == 250
+    assert not live.folder.exists()
