@@ -295,3 +295,34 @@ def test_a_viewer_that_goes_away_ends_the_stream_not_the_run(tmp_path):
     assert result.summary.status == "ok"
     assert read_rrd(tmp_path / "run.rrd")["t"].size == 250
     assert not live.folder.exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--live-linger", "3"], "Error: --live-linger: expected --live with it\n"),
+        (["--realtime", "0"], "Error: Invalid value for '--realtime': 0.0 is not in the range x>0.\n"),
+        (["--realtime", "fast"], "Error: Invalid value for '--realtime': 'fast' is not a valid float range.\n"),
+    ],
+)
+def test_bad_live_and_realtime_options(args, message):
+    from click.testing import CliRunner
+
+    from cosim.cli import cli
+
+    result = CliRunner().invoke(cli, ["run", "paper", "--no-logs", *args], catch_exceptions=False)
+    assert (result.exit_code, result.stdout, result.stderr) == (2, "", message)
+
+
+def test_realtime_without_a_factor_is_real_time_and_the_json_counts_the_misses():
+    from click.testing import CliRunner
+
+    from cosim.cli import cli
+
+    result = CliRunner().invoke(
+        cli, ["run", "paper", "--set", "duration=0.3", "--no-logs", "--json", "--realtime"], catch_exceptions=False
+    )
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert isinstance(summary["deadline_misses"], int) and 0 <= summary["deadline_misses"] <= summary["steps"] == 30
+    assert summary["wall_time_s"] >= 0.3 - 1e-6  # by construction: every sample lasts at least its period
