@@ -47,7 +47,8 @@ Mode = Literal["native", "web"]
 
 
 def viewer_mode() -> Mode:
-    """ "native" where a window can be opened (a display and the rerun binary), else "web"."""
+    """The viewer to start: "native" where a window can be opened (a display and the rerun binary),
+    else "web"."""
     from cosim import viewer
 
     try:
@@ -184,7 +185,7 @@ class LiveRecorder(RerunRecorder):
     def __init__(self, path: Path, info: RunInfo, *, flush_period_s: float = LIVE_FLUSH_PERIOD_S) -> None:
         live = LiveViewer.active
         if live is None:
-            raise RecorderError("log kind 'live': no live viewer is running (start one with LiveViewer.start())")
+            raise RecorderError("log kind 'live': no live viewer is running (open one: `with LiveViewer.start():`)")
         BufferedRecorder.__init__(self, path, info, flush_period_s)  # RerunRecorder's, without its file
         self._last_status = None
         self._batches = 0
