@@ -192,6 +192,7 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
     from cosim.compare import compare as run_compare
 
     s = load_scenario(scenario, sets)
+    announce_build(s)
     with progress_bar(f"compare {s.name}", progress_enabled(json_out)) as progress:
         result = run_compare(s, out=out, logs=not no_logs, progress=progress)
     if json_out:
@@ -248,6 +249,7 @@ def sweep(
     """
     from cosim.sweep import sweep as run_sweep
 
+    announce_build(load_scenario(scenario, sets))  # the base scenario's plant (the workers would build it quietly)
     with progress_bar("sweep", progress_enabled(json_out), failures=True) as update:
         result = run_sweep(
             scenario,

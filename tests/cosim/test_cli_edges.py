@@ -112,15 +112,19 @@ def test_the_first_run_says_that_it_builds_and_the_summary_names_the_fmu(runner,
 
 
 def test_the_comparison_table_has_no_trailing_spaces_and_one_word_for_the_motion_time(runner, tmp_path):
-    result = invoke(runner, "compare", "motor", "--no-logs", "--out", str(tmp_path))
+    env = {"COSIM_FMU_DIR": str(tmp_path / "fmus")}
+    result = invoke(runner, "compare", "motor", "--no-logs", "--out", str(tmp_path), env=env)
     assert result.exit_code == 0, result.stderr
+    assert result.stderr == f"Building linear_motor.fmu (first run) into {tmp_path / 'fmus'} ...\n"
     lines = result.stdout.splitlines()
     assert lines[0] == "Table I on 'motor', published figures in [brackets]"
     assert re.fullmatch(r"controller +energy \[A\^2\] +RMS error +at arrival +motion time +max \|u\|", lines[1])
     assert set(lines[2]) == {"─"}
     assert re.fullmatch(r"offset-free-mpc +[\d.]+ \[200\.81\] .+ approximate \[approximate\] +[\d.]+ A", lines[5])
     assert not [line for line in lines if line != line.rstrip()]
-    published = json.loads(invoke(runner, "compare", "motor", "--json", "--no-logs", "--out", str(tmp_path)).stdout)
+    again = invoke(runner, "compare", "motor", "--json", "--no-logs", "--out", str(tmp_path), env=env)
+    assert again.stderr == ""
+    published = json.loads(again.stdout)
     assert published["published"]["offset-free-mpc"]["motion_time"] == "approximate"
 
 
