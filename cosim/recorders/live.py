@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import contextlib
 import shutil
+import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 import urllib.parse
@@ -89,7 +91,12 @@ class LiveViewer:
                 command += ["--serve-web", "--web-viewer-port", str(web_port)]
             with open(folder / "viewer.log", "wb") as log:
                 process = subprocess.Popen(
-                    command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env
+                    command,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                    env=env,
+                    preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
                 )
         except BaseException:
             shutil.rmtree(folder, ignore_errors=True)
@@ -147,6 +154,15 @@ class LiveViewer:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def _die_with_parent() -> None:
+    """In the viewer process before it starts (Linux): SIGTERM when the thread that started it ends,
+    however it ends (even killed), so that no viewer is left behind. (Start it from a thread that
+    lives as long as the viewer should: the main thread, as the CLI does.)"""
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1: PR_SET_PDEATHSIG
 
 
 def _private_env(folder: Path) -> dict[str, str]:

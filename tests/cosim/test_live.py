@@ -326,3 +326,18 @@ def test_realtime_without_a_factor_is_real_time_and_the_json_counts_the_misses()
     summary = json.loads(result.stdout)
     assert isinstance(summary["deadline_misses"], int) and 0 <= summary["deadline_misses"] <= summary["steps"] == 30
     assert summary["wall_time_s"] >= 0.3 - 1e-6  # by construction: every sample lasts at least its period
+
+
+def test_a_killed_run_leaves_no_viewer_behind(tmp_path):
+    proc = cosim("run", "paper", "--live", "--no-logs", tmpdir=tmp_path / "tmp", stdout=subprocess.DEVNULL)
+    try:
+        found = URL.fullmatch(proc.stderr.readline())
+        assert found
+        port = grpc_port_of(found.group(1))
+        assert proc.stderr.readline().startswith("Run done")
+        (viewer,) = viewer_processes(port)
+    finally:
+        proc.kill()  # no Ctrl-C, no clean-up in the process: the viewer ends with it all the same
+        proc.communicate(timeout=60)
+    viewer.wait(timeout=30)
+    assert viewer_processes(port) == []
