@@ -9,6 +9,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 import urllib.parse
 from pathlib import Path
@@ -191,31 +192,40 @@ def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
         *args,
         "--live",
         "--realtime",
-        "--live-linger",
-        "0",
         "--out",
         str(tmp_path / "live"),
         tmpdir=tmp_path / "tmp",
         stdout=subprocess.DEVNULL,
     )
-    shots: list[tuple[int, bool]] = []
+    said: list[str] = []  # its stderr, line by line, as it comes
+    reader = threading.Thread(target=lambda: said.extend(iter(proc.stderr.readline, "")), daemon=True)
+    shots: list[tuple[int, bool]] = []  # moves drawn, and whether the run was still going
     try:
         found = URL.fullmatch(proc.stderr.readline())
         assert found
+        reader.start()
         with chromium_page(sync_api, tmp_path / "chromium-profile") as page:
             page.goto(found.group(1), wait_until="load", timeout=120_000)
-            while proc.poll() is None and (not shots or shots[-1][0] == 0):
+            deadline = time.monotonic() + 180
+            while not shots or shots[-1][0] == 0 and time.monotonic() < deadline:  # until a move is drawn
                 time.sleep(1)
-                shots = [(motion_time_rises(page.screenshot()), proc.poll() is None)]
-            time.sleep(6)
-            png = page.screenshot(path=str(tmp_path / "second.png"))
-            shots.append((motion_time_rises(png), proc.poll() is None))
+                shots = [(motion_time_rises(page.screenshot()), not any("Run done" in x for x in said))]
+            while len(shots) < 2 or shots[-1][0] <= shots[0][0] and time.monotonic() < deadline:
+                time.sleep(5)  # the viewer may lag behind the run: it keeps the stream until Ctrl-C
+                png = page.screenshot(path=str(tmp_path / "later.png"))
+                shots.append((motion_time_rises(png), not any("Run done" in x for x in said)))
     finally:
-        _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
-    (first, running), (second, _) = shots
+        deadline = time.monotonic() + 120
+        while not any("Run done" in x for x in said) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.5)  # the run goes to its end, then the viewer waits for Ctrl-C
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+        reader.join(timeout=30)
+    assert proc.returncode == 0, said
+    assert said[-2:] == ["Run done; the live viewer stays open until Ctrl-C\n", "Stopping the live viewer\n"]
+    (first, running), (last, _) = shots[0], shots[-1]
     assert running, f"the first screenshot came after the run ({shots})"
-    assert 1 <= first < second, f"moves drawn {first} then {second}: see {tmp_path / 'second.png'}"
+    assert 1 <= first < last, f"moves drawn: {shots}; see {tmp_path / 'later.png'}"
     live, alone = (
         read_rrd(tmp_path / "live.rrd"),
         read_rrd(
@@ -228,7 +238,7 @@ def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
     for name in live:
         if name != "solve_time_s":  # the controller's wall time
             assert np.array_equal(live[name], alone[name], equal_nan=True), name
-    print(f"moves drawn in the live viewer: {first}, then 6 s later {second}")
+    print(f"moves drawn in the live viewer, screenshots about 5 s apart (and the run still going): {shots}")
 
 
 @pytest.fixture
@@ -282,8 +292,6 @@ def test_with_a_display_the_run_streams_to_the_native_viewer_until_its_window_cl
 
 
 def test_a_viewer_that_goes_away_ends_the_stream_not_the_run(tmp_path):
-    import threading
-
     from cosim.recorders.live import LiveViewer
 
     with LiveViewer.start("web") as live:
