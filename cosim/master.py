@@ -25,6 +25,7 @@ from cosim import fmu as fmu_mod
 from cosim import interrupts
 from cosim.errors import FailureError
 from cosim.interrupts import StopRequest as _StopRequest
+from cosim.pacing import Pacer
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario, ScenarioError
 from cosim.session import Session as Session  # master.Session, as before
@@ -110,19 +111,24 @@ def run(
     progress: Progress | None = None,
     session: Session | None = None,
     isolated: bool = False,
+    realtime: float | None = None,
 ) -> RunResult:
-    """Run one co-simulation. `logs`: which of "rrd", "mcap" to write (None: as the scenario says).
-    With a `session`, the FMU instance and the prepared controller are reused from earlier runs.
-    `isolated`: the FMU in a supervised child process (`cosim.supervise`; not with a session), so that
-    an FMU crashing it is a RunFailed naming the FMU and the time, its logs repaired."""
+    """Run one co-simulation. `logs`: which of "rrd", "mcap" (and "live") to write (None: as the
+    scenario says). With a `session`, the FMU instance and the prepared controller are reused from
+    earlier runs. `isolated`: the FMU in a supervised child process (`cosim.supervise`; not with a
+    session), so that an FMU crashing it is a RunFailed naming the FMU and the time, its logs
+    repaired. `realtime`: pace the loop at that factor of real time (`cosim.pacing`; None: as fast as
+    it goes)."""
     if isolated and session is None:
         from cosim import supervise
 
         if supervise.AVAILABLE:
             shared = supervise.SharedArrays()
-            prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, allocate=shared.allocate)
+            prepared = prepare(
+                scenario, kind=kind, fmu=fmu, logs=logs, out=out, allocate=shared.allocate, realtime=realtime
+            )
             return result(prepared, supervise.execute(prepared, progress))
-    prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, session=session)
+    prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, session=session, realtime=realtime)
     return result(prepared, execute(prepared, progress, session))
 
 
@@ -162,6 +168,7 @@ class Prepared:
     info: RunInfo
     summary: SummaryInputs
     plant: tuple[Path, fmu_mod.Mapping, dict[str, Any]]  # the FMU, its variables, its parameters
+    realtime: float | None = None  # pace the loop at this factor of real time; None: as fast as it goes
 
 
 _Prepared = Prepared  # the loop's name for it
@@ -183,6 +190,7 @@ def prepare(
     logs: Iterable[str] | None = None,
     session: Session | None = None,
     out: Path | None = None,
+    realtime: float | None = None,
 ) -> Prepared:
     """Everything before the FMU is opened: the controller, the FMU path, the logs' names, the arrays
     (from `allocate(steps)`); an error here leaves nothing behind."""
@@ -220,6 +228,7 @@ def prepare(
             logs=log_paths,
         ),
         plant=(path, mapping, dict(scenario.plant.parameters)),
+        realtime=realtime,
     )
 
 
@@ -243,10 +252,11 @@ def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> 
         raise RecorderError(f"cannot write the logs {run.stem}.*: {exc}") from None
     error = None
     stop = _StopRequest()
+    pacer = Pacer(run.controller.dt, run.realtime) if run.realtime else None
     start = time.perf_counter()
     try:
         with interrupts.handled(stop.handler):
-            _loop(run, plant, recorders, progress, stop)
+            _loop(run, plant, recorders, progress, stop, pacer)
     except KeyboardInterrupt as exc:
         stop.finalising = True
         stop.signum = stop.signum or interrupts.signum_of(exc)
@@ -263,7 +273,10 @@ def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> 
         with interrupts.handled(stop.handler):
             wall = time.perf_counter() - start
             steps = run.noise.size if error is None else _samples_done(run.arrays)
-            summary = summarize(run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error)
+            misses = None if pacer is None else pacer.misses
+            summary = summarize(
+                run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error, deadline_misses=misses
+            )
             closing_error = _finalise(recorders, summary)
     if error is None and stop.signum is not None:
         raise interrupts.Interrupted(stop.signum)  # it arrived while the complete run was finalised
@@ -314,7 +327,12 @@ def _finalise(recorders: Sequence[Recorder], summary: RunSummary) -> str | None:
 
 
 def _loop(
-    run: _Prepared, plant: fmu_mod.Plant, recorders: Sequence[Recorder], progress: Progress | None, stop: _StopRequest
+    run: _Prepared,
+    plant: fmu_mod.Plant,
+    recorders: Sequence[Recorder],
+    progress: Progress | None,
+    stop: _StopRequest,
+    pacer: Pacer | None = None,
 ) -> None:
     controller, moves, noise, a = run.controller, run.moves, run.noise, run.arrays
     dt, steps = controller.dt, noise.size
@@ -324,7 +342,7 @@ def _loop(
     controller.reset(y0)
     every = max(1, steps // 100)
     clock = time.perf_counter
-    for k in range(steps):
+    for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
         t = k * dt

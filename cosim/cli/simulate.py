@@ -3,13 +3,55 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from cosim.cli.common import load_scenario, progress_bar, progress_enabled
+from cosim.cli.common import UsageFailure, load_scenario, progress_bar, progress_enabled
 from cosim.outputs import check_run_logs, log_out, writable_folder
-from cosim.scenario import KINDS
+from cosim.scenario import KINDS, Scenario
+
+if TYPE_CHECKING:
+    from cosim.recorders.live import LiveViewer
+
+
+def announce_build(scenario: Scenario, fmu: Path | None = None) -> None:
+    """Build the scenario's built-in FMU if it must be, saying so on stderr (it takes a few seconds)."""
+    if fmu is None and scenario.builtin_plant is not None:
+        import models
+
+        models.ensure_fmu(
+            scenario.builtin_plant, scenario.plant.fmi_version, announce=lambda line: click.echo(line, err=True)
+        )
+
+
+@contextmanager
+def live_viewer(live: bool) -> Iterator[LiveViewer | None]:
+    """The live viewer of `--live` (None without), its address told on stderr; stopped on the way out."""
+    if not live:
+        yield None
+        return
+    from cosim.recorders.live import LiveViewer
+
+    with LiveViewer.start() as viewer:
+        if viewer.url is not None:
+            click.echo(f"Live viewer at {viewer.url} (127.0.0.1 only)", err=True)
+        else:
+            click.echo(f"Live viewer: the Rerun window (streaming on 127.0.0.1:{viewer.grpc_port})", err=True)
+        yield viewer
+        click.echo("Stopping the live viewer", err=True)
+
+
+def linger(viewer: LiveViewer, seconds: float | None) -> None:
+    """Keep the live viewer after the run: `seconds`, or until Ctrl-C or its window is closed."""
+    until = "Ctrl-C" if seconds is None else f"{seconds:g} s or Ctrl-C"
+    closing = "" if viewer.mode == "web" else " or the window closed"
+    click.echo(f"Run done; the live viewer stays open until {until}{closing}", err=True)
+    viewer.wait(seconds)
 
 
 @click.command()
@@ -35,6 +77,25 @@ from cosim.scenario import KINDS
 @click.option("--out", type=click.Path(), help="Log file stem, or folder if it exists or ends in / (default: logs/).")
 @click.option("--no-logs", is_flag=True, help="Write no .rrd/.mcap/.json logs.")
 @click.option("--json", "json_out", is_flag=True, help="Print the run summary as one JSON object.")
+@click.option(
+    "--live",
+    is_flag=True,
+    help="Watch the run in a Rerun viewer as it goes (native with a display, else web on 127.0.0.1).",
+)
+@click.option(
+    "--live-linger",
+    type=click.FloatRange(min=0),
+    metavar="SECONDS",
+    help="With --live: close the viewer this long after the run (default: at Ctrl-C).",
+)
+@click.option(
+    "--realtime",
+    type=click.FloatRange(min=0, min_open=True),
+    is_flag=False,
+    flag_value=1.0,
+    metavar="[FACTOR]",
+    help="Pace the loop at real time, or FACTOR times it (2: twice as fast); counts deadline misses.",
+)
 def run(
     scenario: str,
     kind: str | None,
@@ -48,6 +109,9 @@ def run(
     out: str | None,
     no_logs: bool,
     json_out: bool,
+    live: bool,
+    live_linger: float | None,
+    realtime: float | None,
 ) -> None:
     """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
 
@@ -62,6 +126,7 @@ def run(
       cosim run motor --set moves.0.motion_time=0.3 --json
       cosim run --fmu axis.fmu --input i_q --output x_load --model axis.toml
       cosim run my.toml --out logs/trial1
+      cosim run paper --live --realtime   # watch it at real time
     """
     from cosim.fmu import map_variables
     from cosim.master import run as run_scenario
@@ -73,19 +138,39 @@ def run(
         velocity=velocity_name,
         disturbance=disturbance_name,
     )
+    if live_linger is not None and not live:
+        raise UsageFailure("--live-linger: expected --live with it")
     out_path = log_out(out)
     if not no_logs and (s.logs.rrd or s.logs.mcap):
         check_run_logs(s, kind, out_path)
-    with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
-        result = run_scenario(
-            s, kind=kind, fmu=fmu, logs=[] if no_logs else None, out=out_path, progress=progress, isolated=True
-        )
-    if json_out:
-        click.echo(result.summary.to_json(indent=None))
-    else:
-        from cosim.report import print_run
+    announce_build(s, fmu)
+    with live_viewer(live) as viewer:
+        logs, out_path = log_kinds(s, no_logs, viewer, out_path)
+        with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
+            result = run_scenario(
+                s, kind=kind, fmu=fmu, logs=logs, out=out_path, progress=progress, realtime=realtime, isolated=True
+            )
+        summary = replace(result.summary, logs={k: None for k in result.summary.logs}) if no_logs else result.summary
+        if json_out:
+            click.echo(summary.to_json(indent=None))
+        else:
+            from cosim.report import print_run
 
-        print_run(result.summary)
+            print_run(summary)
+        if viewer is not None:
+            linger(viewer, live_linger)
+
+
+def log_kinds(
+    s: Scenario, no_logs: bool, viewer: LiveViewer | None, out: Path | None
+) -> tuple[list[str] | None, Path | None]:
+    """The recorders of a run (None: the scenario's) and its `out`: with a live viewer, "live" too,
+    and with --no-logs the summary file that every logged run writes goes to the viewer's folder."""
+    if viewer is None:
+        return ([] if no_logs else None), out
+    if no_logs:
+        return ["live"], viewer.folder / "run"
+    return [*(k for k in ("rrd", "mcap") if getattr(s.logs, k)), "live"], out
 
 
 @click.command()
@@ -114,6 +199,7 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
 
     s = load_scenario(scenario, sets)
     writable_folder(out if out is not None else Path(s.logs.dir), "--out" if out is not None else "logs.dir")
+    announce_build(s)
     with progress_bar(f"compare {s.name}", progress_enabled(json_out)) as progress:
         result = run_compare(s, out=out, logs=not no_logs, progress=progress)
     if json_out:
@@ -172,6 +258,7 @@ def sweep(
     from cosim.sweep import RunsFailed
     from cosim.sweep import sweep as run_sweep
 
+    announce_build(load_scenario(scenario, sets))  # the base scenario's plant (the workers would build it quietly)
     with progress_bar("sweep", progress_enabled(json_out), failures=True) as update:
         result = run_sweep(
             scenario,

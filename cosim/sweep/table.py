@@ -33,7 +33,15 @@ TIMING_COLUMNS = (
 ID_COLUMNS = ("run_id", "controller", "seed", "status", "error")
 _TEXT_COLUMNS = ("run_id", "controller", "status", "error")  # never re-typed
 # Fields of the summary that are columns already, or not figures of the run.
-_NOT_FIGURES = {"scenario", "controller", "fmu", "status", "error", "logs"}
+_NOT_FIGURES = {
+    "scenario",
+    "controller",
+    "fmu",
+    "status",
+    "error",
+    "logs",
+    "deadline_misses",
+}  # not of a sweep (no --realtime)
 
 
 def flatten(summary: RunSummary) -> dict[str, Any]:
