@@ -25,7 +25,7 @@ import numpy as np
 import controller as ctl
 from cosim.errors import InputError
 from cosim.fmu import Mapping
-from cosim.identify_experiment import ExperimentError, run_experiment
+from cosim.identify_experiment import ExperimentError, Record, run_experiment
 from cosim.identify_fit import Friction, IntegratorEvidence, fit_axis, realise
 from cosim.modelfile import ModelFileError, read_friction, read_model, write_model
 
@@ -122,17 +122,38 @@ class Identification:
     nrmse: float  # |y - y_sim| / |y - mean y| over the simulated validation samples
     fit_percent: float  # 100 (1 - nrmse)
     used_fraction: float  # of the estimation samples, those of one-direction motion that the fit used
-    t: np.ndarray  # experiment sample times [s]
-    u: np.ndarray  # current applied at each sample (feedback plus excitation) [A]
-    y: np.ndarray  # measured position at each sample (with the measurement noise) [m]
-    excitation: np.ndarray  # the PRBS part of u [A]
-    reference: np.ndarray  # the triangular position reference, relative to the start [m]
+    record: Record  # what the experiment recorded, one value per sample (t, u, y, excitation, reference)
     validation_start: int  # index of the first validation sample
     y_simulated: np.ndarray  # model output over y[validation_start:]; NaN where not simulated [m]
     fmu: str  # the FMU identified
     order: int  # model order n
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU parameters set for the experiment
     settings: IdentifySettings = field(default_factory=IdentifySettings)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Experiment sample times [s]."""
+        return self.record.t
+
+    @property
+    def u(self) -> np.ndarray:
+        """Current applied at each sample (feedback plus excitation) [A]."""
+        return self.record.u
+
+    @property
+    def y(self) -> np.ndarray:
+        """Measured position at each sample (with the measurement noise) [m]."""
+        return self.record.y
+
+    @property
+    def excitation(self) -> np.ndarray:
+        """The PRBS part of u [A]."""
+        return self.record.excitation
+
+    @property
+    def reference(self) -> np.ndarray:
+        """The triangular position reference, relative to the start [m]."""
+        return self.record.reference
 
     def to_dict(self) -> dict[str, Any]:
         """Poles (as [real, imaginary] pairs), DC gain, friction, integrator evidence and fit, as JSON-ready data."""
@@ -220,11 +241,7 @@ def identify(
         nrmse=nrmse,
         fit_percent=100.0 * (1.0 - nrmse),
         used_fraction=float(np.mean(found.used)),
-        t=record.t,
-        u=record.u,
-        y=record.y,
-        excitation=record.excitation,
-        reference=record.reference,
+        record=record,
         validation_start=n_est,
         y_simulated=y_val,
         fmu=str(fmu),

@@ -29,12 +29,24 @@ def crashing_fmu(tmp_path_factory):
     return build_crashing_fmu(tmp_path_factory.mktemp("crashing-fmu"))
 
 
+def run_with_mass(fmu, mass: float, stem) -> tuple[str, ...]:
+    """`cosim run` of 5 s on the crashing FMU with the mass that triggers it (or not), logs at `stem`."""
+    return (
+        "run",
+        "--fmu",
+        str(fmu),
+        "--set",
+        f"plant.parameters.mass={mass}",
+        "--set",
+        "duration=5",
+        "--out",
+        str(stem),
+    )
+
+
 def test_an_fmu_that_crashes_is_named_with_the_simulated_time(cosim, tmp_path, crashing_fmu):
     stem = tmp_path / "crash"
-    result = cosim.run(
-        "run", "--fmu", str(crashing_fmu), "--set", f"plant.parameters.mass={CRASH_MASS}", "--set", "duration=5",
-        "--out", str(stem),
-    )  # fmt: skip
+    result = cosim.run(*run_with_mass(crashing_fmu, CRASH_MASS, stem))
     assert result.returncode == 1, result.stderr
     error = one_error_line(result.stderr, stem)
     assert error == f"the FMU {crashing_fmu.name} crashed the run (SIGSEGV) after the sample at t = {CRASH_TIME:g} s"
@@ -50,10 +62,7 @@ def test_an_fmu_that_crashes_is_named_with_the_simulated_time(cosim, tmp_path, c
 
 def test_an_fmu_that_hangs_is_killed_at_the_third_ctrl_c(cosim, tmp_path, crashing_fmu):
     stem = tmp_path / "hang"
-    proc = cosim.start(
-        "run", "--fmu", str(crashing_fmu), "--set", f"plant.parameters.mass={HANG_MASS}", "--set", "duration=5",
-        "--out", str(stem),
-    )  # fmt: skip
+    proc = cosim.start(*run_with_mass(crashing_fmu, HANG_MASS, stem))
     deadline = time.monotonic() + 120
     while not (logs(stem)[1].is_file() and read_mcap(logs(stem)[1])["t"].size == round(CRASH_TIME / 0.01)):
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()

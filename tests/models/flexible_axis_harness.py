@@ -32,17 +32,17 @@ FRICTION = "friction"  # the parameter that selects the friction model
 Sim = partial(_Sim, input_name=INPUT, outputs=OUTPUTS)
 """A flexible-axis FMU instance: Sim(unzip_dir, description, version)."""
 
-DEFAULTS = dict(
-    motor_mass=3.0,
-    load_mass=2.0,
-    stiffness=1.0e4,
-    coupling_damping=2.0,
-    motor_damping=30.0,
-    load_damping=1.0,
-    force_constant=20.0,
-    coulomb_current=0.2,
-    static_current=0.2,
-)
+DEFAULTS = {
+    "motor_mass": 3.0,
+    "load_mass": 2.0,
+    "stiffness": 1.0e4,
+    "coupling_damping": 2.0,
+    "motor_damping": 30.0,
+    "load_damping": 1.0,
+    "force_constant": 20.0,
+    "coulomb_current": 0.2,
+    "static_current": 0.2,
+}
 """The documented default parameters (README.md), which the model descriptions must carry."""
 POSITIONS = (0, 2)  # the positions among `states`
 LEAST_TRAVEL = 0.1  # m that the exact-solution tests' input moves the load at least
