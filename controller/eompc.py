@@ -124,6 +124,9 @@ class EnergyOptimalPlanner:
         if setup.backend == "osqp":
             self._solvers.osqp = {N: _osqp_problem(h, R, n, setup.warm_start) for N, h in self.horizons.items()}
         self._hint: int | None = None
+        # the fast path of every sample, looked up once
+        self._fast = setup.backend == "fast"
+        self._candidates = {N: h.candidate for N, h in self.horizons.items()}
 
     def reset(self) -> None:
         """Forget the horizon of the last sample (the search starts from the lower bound again)."""
@@ -149,8 +152,8 @@ class EnergyOptimalPlanner:
         N0 = k_star if k_star > self.n_min else self.n_min
         if self.n_max < N0:
             N0 = self.n_max
-        if self.setup.backend == "fast":
-            plan = self.horizons[N0].candidate.evaluate(sample)
+        if self._fast:
+            plan = self._candidates[N0].evaluate(sample)
             if plan is not None:
                 self._hint = None
                 return Plan(plan, N0, STATUS_OPTIMAL, 1, 0)

@@ -8,7 +8,7 @@ free inputs u_0..u_(N-1) stacked; N, the horizon; E, the input selection of the 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,9 +51,10 @@ class PlannerSetup:
         return self.n_max * plant.m + (self.n_max + 1) * plant.p
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Plan:
-    """What a planner decided at one sample."""
+class Plan(NamedTuple):
+    """What a planner decided at one sample. Immutable, and a named tuple rather than a frozen
+    dataclass because one is made every sample: a frozen dataclass's __init__ (one
+    object.__setattr__ per field) cost 0.65 us of a 10 us step."""
 
     vector: NDArray[np.float64]
     """[u_0; ..; u_(Nmax-1); y_0; ..; y_Nmax] stacked (:attr:`PlannerSetup.plan_size`)."""
