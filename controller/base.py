@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
 from .estimator import design_estimator
+from .friction import FrictionModel
 from .model import LTIModel, as_matrix, augment
 from .mpc import OffsetFreeMPCPlanner
 from .plan import Planner, PlannerSetup
@@ -149,6 +150,7 @@ class Controller:
         self._sample = np.zeros(layout.nv)
         self._n_inputs = settings.n_max * model.m
         self._plan_size = setup.plan_size
+        self.friction = _friction_model(kind, model, aug.nd, settings)
         self.reset(np.zeros(model.p))
 
     def reset(self, y0: ArrayLike) -> None:
@@ -164,6 +166,8 @@ class Controller:
         sample[layout.sl_u] = u_ref
         sample[layout.sl_r] = y0
         self.planner.reset()
+        if self.friction is not None:
+            self.friction.reset()
 
     def step(self, y: ArrayLike, reference: Reference) -> ControlStep:
         """One sample: measurement ``y`` (p,) and ``reference`` in, the input and diagnostics out."""
@@ -171,11 +175,31 @@ class Controller:
         sample, layout = self._sample, self.layout
         sample[layout.sl_y] = y
         sample[layout.sl_r] = reference.y_ref
+        friction = self.friction
+        if friction is not None:
+            sample[layout.sl_u] += friction.known  # the input the model saw: u_prev plus the known friction
         x_hat = self._estimate @ sample
         sample[: layout.na] = x_hat
+        u_hold = None
+        if friction is not None:
+            n = self.model.n
+            y_hat = float(self.aug.C[0] @ x_hat)
+            known, u_hold = friction.disturbance(
+                x_hat[:n],
+                y_hat,
+                float(x_hat[n]),
+                float(sample[layout.sl_y][0]),
+                float(reference.y_ref[0]),
+                reference.k_star,
+            )
+            sample[n] += known  # the planner's disturbance: d^ plus the known friction
         plan = self.planner.plan(sample, reference.k_star)
         vector = plan.vector
         u = vector[: self.model.m]
+        if friction is not None:
+            sample[self.model.n] = x_hat[self.model.n]
+            if u_hold is not None:
+                u = np.full(1, u_hold)
         sample[layout.sl_u] = u
         u_ref = self._input_target @ sample
         n_inputs = self._n_inputs
@@ -194,6 +218,24 @@ class Controller:
             u_plan=vector[:n_inputs].reshape(self.n_max, self.model.m),
             y_plan=vector[n_inputs : self._plan_size].reshape(self.n_max + 1, self.model.p),
         )
+
+
+def _friction_model(kind: str, model: LTIModel, nd: int, settings: ControllerSettings) -> FrictionModel | None:
+    """The friction model of ``settings.friction_coulomb`` (offset-free kinds, input disturbance, SISO)."""
+    if not settings.friction_coulomb or kind == "eompc":
+        return None
+    if model.m != 1 or model.p != 1 or nd != 1 or settings.bd is not None:
+        raise SettingsError(
+            "friction_coulomb: expected a single-input single-output model with the input disturbance "
+            f"(bd unset) but found m = {model.m}, p = {model.p}, bd = {settings.bd!r}"
+        )
+    velocity_row = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
+    return FrictionModel(
+        float(settings.friction_coulomb),
+        float(settings.friction_hold_band),
+        float(settings.friction_rest_velocity),
+        velocity_row,
+    )
 
 
 def make_controller(kind: str, model: LTIModel, settings: ControllerSettings | None = None) -> Controller:

@@ -66,6 +66,19 @@ def _check_bounds(lo_name: str, lo_value: Any, hi_name: str, hi_value: Any) -> N
         )
 
 
+def _check_friction(coulomb: Any, band: Any, rest: Any) -> None:
+    for name, v, allow_zero in (
+        ("friction_coulomb", coulomb, True),
+        ("friction_hold_band", band, False),
+        ("friction_rest_velocity", rest, True),
+    ):
+        if v is None and name == "friction_coulomb":
+            continue
+        ok = isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
+        if not ok or v < 0.0 or (v == 0.0 and not allow_zero):
+            raise SettingsError(f"{name}: expected a positive number but found {v!r}")
+
+
 def _stable_poles(value: Any) -> tuple[complex, ...]:
     p = np.array(value, dtype=complex).ravel()
     if p.size == 0 or not np.all(np.isfinite(p)) or np.any(np.abs(p) >= 1.0):
@@ -189,6 +202,9 @@ class ControllerSettings:
         "E": ARRAY,
         "F": ARRAY,
         "warm_start": bool,
+        "friction_coulomb": ARRAY,
+        "friction_hold_band": ARRAY,
+        "friction_rest_velocity": ARRAY,
     }
     """As :attr:`EstimatorSettings.TOML_TYPES`; ``estimator`` is a sub-table."""
 
@@ -241,6 +257,17 @@ class ControllerSettings:
     warm_start: bool = True
     """OSQP: start each solve from the previous solution (False = cold start from zero every solve)."""
 
+    friction_coulomb: Any = None
+    """Coulomb friction level Fc (A, at the input) modelled as a known disturbance by the offset-free
+    controllers (:mod:`controller.friction`); ``None`` or 0 = no friction model (the paper's setting).
+    From a model file's ``[friction] coulomb_A`` or the scenario; single-input single-output only."""
+
+    friction_hold_band: Any = 1.0e-6
+    """With ``friction_coulomb``: |error| (output units) inside which a carriage at rest is held."""
+
+    friction_rest_velocity: Any = 1.0e-3
+    """With ``friction_coulomb``: estimated speed (output units/s) below which the carriage is at rest."""
+
     def __post_init__(self) -> None:
         for name in ("n_max", "n_min"):
             v = getattr(self, name)
@@ -257,5 +284,6 @@ class ControllerSettings:
             raise SettingsError(f"backend: expected one of {BACKENDS} but found {self.backend!r}")
         if not isinstance(self.estimator, EstimatorSettings):
             raise SettingsError(f"estimator: expected an EstimatorSettings but found {type(self.estimator).__name__}")
+        _check_friction(self.friction_coulomb, self.friction_hold_band, self.friction_rest_velocity)
         if not isinstance(self.warm_start, bool):
             raise SettingsError(f"warm_start: expected True or False but found {self.warm_start!r}")

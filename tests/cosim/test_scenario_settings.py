@@ -29,6 +29,9 @@ CONTROLLER = {
     "E": ("[[2.0]]", ((2.0,),)),
     "F": ("[[0.0144, 0.0101]]", ((0.0144, 0.0101),)),
     "warm_start": ("false", False),
+    "friction_coulomb": ("0.3", 0.3),
+    "friction_hold_band": ("2e-6", 2e-6),
+    "friction_rest_velocity": ("5e-4", 5e-4),
 }
 ESTIMATOR = {
     "bandwidth_hz": ("10.0", 10.0),

@@ -1,0 +1,107 @@
+"""Robustness grid of offset-free EOMPC on the stick-slip `motor` scenario (issue 11).
+
+Each case is a list of `--set` overrides of the `motor` scenario, run over noise seeds 1..S; the table
+gives the worst over the seeds of: the true RMS error over the last 0.5 s, |error| at the requested
+arrival, the settling time inside 2 um counted from the requested arrival, and the energy, with the
+targets of issue 11 (RMS <= max(1.5 um, 3 noise std), arrival <= 50 um, settled <= 0.2 s after).
+
+    python benchmarks/grid_stick_slip.py [--seeds 10] [--full]
+
+`--full` adds the one-factor-at-a-time corners of the class (moves 10 um .. 0.24 m both ways, motion
+times, mass +-20 %, damping +-30 %, Coulomb +-30 %, breakaway up to +50 %, cogging x0..x2, noise).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+from cosim import master, scenario
+
+P = "plant.parameters."
+LISTED: dict[str, list[str]] = {
+    "nominal 0.2 m in 0.6 s": [],
+    "10 um move": ["moves.0.target=1e-5"],
+    "0.2 mm move": ["moves.0.target=2e-4"],
+    "0.05 m move": ["moves.0.target=0.05"],
+    "-0.2 m move": ["moves.0.target=-0.2"],
+    "mass 6 kg": [P + "mass=6"],
+    "mass 4.2 kg": [P + "mass=4.2"],
+    "damping 120": [P + "damping=120"],
+    "breakaway 0.36 A": [P + "static_current=0.36"],
+    "noise 2 um": ["noise.std=2e-6"],
+}
+FULL: dict[str, list[str]] = {
+    "0.24 m move": ["moves.0.target=0.24"],
+    "-10 um move": ["moves.0.target=-1e-5"],
+    "0.2 m in 0.35 s": ["moves.0.motion_time=0.35"],
+    "0.2 m in 1 s": ["moves.0.motion_time=1.0"],
+    "mass 4 kg": [P + "mass=4"],
+    "damping 65": [P + "damping=65"],
+    "Coulomb 0.21 A": [P + "coulomb_current=0.21", P + "static_current=0.21"],
+    "Coulomb 0.39 A": [P + "coulomb_current=0.39", P + "static_current=0.39"],
+    "breakaway 0.45 A": [P + "static_current=0.45"],
+    "cogging x0": [P + "cogging_scale=0"],
+    "cogging x2": [P + "cogging_scale=2"],
+    "pole pitch 20 mm": [P + "cogging_period=0.02"],
+}
+
+
+@dataclass
+class Worst:
+    rms: float = 0.0
+    arrival: float = 0.0
+    settle: float | None = 0.0
+    energy: float = 0.0
+    noise: float = 0.5e-6
+
+    def add(self, overrides: list[str], seed: int) -> None:
+        s = scenario.load("motor", [*overrides, f"noise.seed={seed}"])
+        self.noise = s.noise.std
+        summary = master.run(s, logs=[]).summary
+        move = summary.moves[0]
+        self.rms = max(self.rms, summary.rms_error_true_m)
+        self.arrival = max(self.arrival, abs(move.error_at_arrival_m or float("inf")))
+        after = None if move.settling_time_s is None else move.settling_time_s - move.motion_time_s
+        self.settle = None if after is None or self.settle is None else max(self.settle, after)
+        self.energy = max(self.energy, summary.energy_A2)
+
+    def ok(self) -> bool:
+        return (
+            self.rms <= max(1.5e-6, 3.0 * self.noise) + 1e-12
+            and self.arrival <= 50e-6
+            and self.settle is not None
+            and self.settle <= 0.2 + 1e-9
+        )
+
+
+def grid(cases: dict[str, list[str]], seeds: int) -> dict[str, Worst]:
+    out = {}
+    for name, overrides in cases.items():
+        worst = Worst()
+        for seed in range(1, seeds + 1):
+            worst.add(overrides, seed)
+        out[name] = worst
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--full", action="store_true")
+    args = parser.parse_args()
+    cases = {**LISTED, **(FULL if args.full else {})}
+    head = "true RMS [um] | error at arrival [um] | settled after arrival [s] | energy [A^2] | meets"
+    print(f"| case (worst of {args.seeds} seeds) | {head} |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name, w in grid(cases, args.seeds).items():
+        settle = "never" if w.settle is None else f"{w.settle:.2f}"
+        print(
+            f"| {name} | {w.rms * 1e6:.2f} | {w.arrival * 1e6:.1f} | {settle} | {w.energy:.1f} | "
+            f"{'yes' if w.ok() else 'no'} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""Coulomb friction as a known disturbance, and the hold of a carriage that static friction keeps at rest.
+
+On a stick-slip axis the input disturbance is d = cog(x) - sign(v) Fc while moving, and at rest
+anything that the static band |u + cog(x)| <= Fs holds. An integrating disturbance estimate alone
+must climb through the whole band (2 Fc) at every stop and reversal, and at rest it is
+unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A`` or the setting
+``friction_coulomb``), the controller models it:
+
+- **moving** (the approach): the friction is the known disturbance -Fc s with s the direction of
+  travel (the sign of the estimated velocity when it exceeds ``rest_velocity``, else the sign of the
+  remaining error y_ref - y^). It enters the estimator's model input (so d^ estimates only what is
+  left: cogging and model mismatch) and the planner's disturbance (so the plan adds +Fc s to its
+  current and stays energy-optimal for the now linear remainder).
+- **hold**: once no move is active (K* = 0), the estimated error is inside ``hold_band`` and the
+  estimated speed below ``rest_velocity``, the carriage is held by static friction. The input is then
+  the least-norm current the band holds, u = clip(0, -d^ - Fc/2, -d^ + Fc/2) (0 unless the cogging
+  estimate exceeds Fc/2), and static friction is the known disturbance that makes the model rest
+  (-(u + d^)), so d^ does not integrate while stuck. The hold ends with a new move, or when the mean
+  of the measurements since the hold began is off the set point by more than ``hold_band`` and by
+  more than 3 standard errors of that mean (a carriage stuck off target, or pushed away): then the
+  correction is planned as a move.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FrictionModel"]
+
+_ENTRY = 3.0
+"""The hold begins inside this many hold bands of estimated error (noisier than the mean that ends it)."""
+
+_MIN_HOLD_SAMPLES = 5
+"""Samples of a hold before its mean measurement may end it."""
+
+
+class FrictionModel:
+    """The known friction disturbance of each sample (single input and output) and the hold state."""
+
+    def __init__(self, coulomb: float, hold_band: float, rest_velocity: float, velocity_row: NDArray[np.float64]):
+        self.coulomb, self.hold_band, self.rest_velocity = coulomb, hold_band, rest_velocity
+        self._velocity_row = velocity_row  # estimated velocity = row @ x^
+        self.holding = True
+        self._sum = self._sum_sq = 0.0
+        self._count = 0
+        self.known = 0.0
+        """The known disturbance of the last sample (to add to its input in the next estimate)."""
+
+    def reset(self) -> None:
+        """At rest, held (the start of a run)."""
+        self.holding = True
+        self._sum = self._sum_sq = 0.0
+        self._count = 0
+        self.known = 0.0
+
+    def _hold_broken(self, y: float, y_ref: float) -> bool:
+        self._count += 1
+        self._sum += y
+        self._sum_sq += y * y
+        n = self._count
+        if n < _MIN_HOLD_SAMPLES:
+            return False
+        mean = self._sum / n
+        variance = max(self._sum_sq / n - mean * mean, 0.0)
+        off = abs(y_ref - mean)
+        return off > self.hold_band and off > 3.0 * np.sqrt(variance / (n - 1))
+
+    def _start_hold(self) -> None:
+        self.holding = True
+        self._sum = self._sum_sq = 0.0
+        self._count = 0
+
+    def disturbance(
+        self, x_hat: NDArray[np.float64], y_hat: float, d_hat: float, y: float, y_ref: float, k_star: int
+    ) -> tuple[float, float | None]:
+        """The known disturbance for the plan of this sample, and the hold input (None when moving)."""
+        error = y_ref - y_hat
+        speed = float(self._velocity_row @ x_hat)
+        if self.holding and (k_star > 0 or self._hold_broken(y, y_ref)):
+            self.holding = False
+        elif (
+            not self.holding
+            and k_star == 0
+            and abs(error) <= _ENTRY * self.hold_band
+            and abs(speed) <= self.rest_velocity
+        ):
+            self._start_hold()
+            self._hold_broken(y, y_ref)
+        if self.holding:
+            half = 0.5 * self.coulomb
+            u_hold = float(np.clip(0.0, -d_hat - half, -d_hat + half))
+            self.known = -(u_hold + d_hat)
+            return self.known, u_hold
+        direction = np.sign(speed) if abs(speed) > self.rest_velocity else np.sign(error)
+        self.known = -self.coulomb * float(direction)
+        return self.known, None
