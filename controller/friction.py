@@ -11,13 +11,18 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   remaining error y_ref - y^). It enters the estimator's model input (so d^ estimates only what is
   left: cogging and model mismatch) and the planner's disturbance (so the plan adds +Fc s to its
   current and stays energy-optimal for the now linear remainder).
-- **hold**: once no move is active (K* = 0), the estimated error is inside ``hold_band`` and the
+  A Coulomb level set too high makes that known term a relay, (Fc^ - Fc) sign(v), that sustains a
+  limit cycle around the set point (+-100 um with Fc = 0.21 A against Fc^ = 0.30 A). So after the
+  arrival (K* = 0) each reversal of the motion scales the level compensated while moving by 0.85,
+  down to Fc^/2; from rest the full Fc^ is compensated (the carriage must break away), and each new
+  move restores it.
+- **hold**: once no move is active (K* = 0), the estimated error is inside 2 ``hold_band`` and the
   estimated speed below ``rest_velocity``, the carriage is held by static friction. The input is then
   the least-norm current the band holds, u = clip(0, -d^ - Fc/2, -d^ + Fc/2) (0 unless the cogging
   estimate exceeds Fc/2), and static friction is the known disturbance that makes the model rest
   (-(u + d^)), so d^ does not integrate while stuck. The hold ends with a new move, or when the mean
   of the measurements since the hold began is off the set point by more than ``hold_band`` and by
-  more than 3 standard errors of that mean (a carriage stuck off target, or pushed away): then the
+  more than 5 standard errors of that mean (a carriage stuck off target, or pushed away): then the
   correction is planned as a move.
 """
 
@@ -28,8 +33,18 @@ from numpy.typing import NDArray
 
 __all__ = ["FrictionModel"]
 
-_ENTRY = 3.0
+_ENTRY = 2.0
 """The hold begins inside this many hold bands of estimated error (noisier than the mean that ends it)."""
+
+_SIGNIFICANCE = 5.0
+"""The hold ends only when the mean error exceeds this many standard errors of the mean: the test is
+repeated every sample, so 3 would end a hold on the target by chance (seen with 2 um noise)."""
+
+_DECAY = 0.85
+"""After the arrival, each reversal of the motion scales the level compensated while moving by this."""
+
+_FLOOR = 0.5
+"""... down to this fraction of ``coulomb`` (restored at the next move)."""
 
 _MIN_HOLD_SAMPLES = 5
 """Samples of a hold before its mean measurement may end it."""
@@ -42,33 +57,37 @@ class FrictionModel:
         self.coulomb, self.hold_band, self.rest_velocity = coulomb, hold_band, rest_velocity
         self._velocity_row = velocity_row  # estimated velocity = row @ x^
         self.holding = True
-        self._sum = self._sum_sq = 0.0
+        self._first = self._sum = self._sum_sq = 0.0  # of the measurements since the hold began
         self._count = 0
+        self.level = coulomb  # compensated while moving
+        self.direction = 0.0  # of the last motion
         self.known = 0.0
         """The known disturbance of the last sample (to add to its input in the next estimate)."""
 
     def reset(self) -> None:
         """At rest, held (the start of a run)."""
-        self.holding = True
-        self._sum = self._sum_sq = 0.0
-        self._count = 0
-        self.known = 0.0
+        self._start_hold()
+        self.level, self.direction, self.known = self.coulomb, 0.0, 0.0
 
     def _hold_broken(self, y: float, y_ref: float) -> bool:
+        """Add a measurement to the hold's; True when their mean is significantly off the set point."""
+        if self._count == 0:
+            self._first = y
+        dy = y - self._first  # deviations from the first: no cancellation at 0.2 m positions
         self._count += 1
-        self._sum += y
-        self._sum_sq += y * y
+        self._sum += dy
+        self._sum_sq += dy * dy
         n = self._count
         if n < _MIN_HOLD_SAMPLES:
             return False
         mean = self._sum / n
         variance = max(self._sum_sq / n - mean * mean, 0.0)
-        off = abs(y_ref - mean)
-        return off > self.hold_band and off > 3.0 * np.sqrt(variance / (n - 1))
+        off = abs(y_ref - self._first - mean)
+        return off > self.hold_band and off > _SIGNIFICANCE * np.sqrt(variance / (n - 1))
 
     def _start_hold(self) -> None:
         self.holding = True
-        self._sum = self._sum_sq = 0.0
+        self._first = self._sum = self._sum_sq = 0.0
         self._count = 0
 
     def disturbance(
@@ -77,21 +96,28 @@ class FrictionModel:
         """The known disturbance for the plan of this sample, and the hold input (None when moving)."""
         error = y_ref - y_hat
         speed = float(self._velocity_row @ x_hat)
-        if self.holding and (k_star > 0 or self._hold_broken(y, y_ref)):
-            self.holding = False
-        elif (
-            not self.holding
-            and k_star == 0
-            and abs(error) <= _ENTRY * self.hold_band
-            and abs(speed) <= self.rest_velocity
-        ):
-            self._start_hold()
-            self._hold_broken(y, y_ref)
+        self._update_hold(error, speed, y, y_ref, k_star)
         if self.holding:
             half = 0.5 * self.coulomb
             u_hold = float(np.clip(0.0, -d_hat - half, -d_hat + half))
             self.known = -(u_hold + d_hat)
             return self.known, u_hold
-        direction = np.sign(speed) if abs(speed) > self.rest_velocity else np.sign(error)
-        self.known = -self.coulomb * float(direction)
+        moving = abs(speed) > self.rest_velocity
+        direction = float(np.sign(speed) if moving else np.sign(error))
+        if k_star > 0:
+            self.level = self.coulomb
+        elif moving and self.direction and direction != self.direction:
+            self.level = max(_DECAY * self.level, _FLOOR * self.coulomb)
+        if moving:
+            self.direction = direction
+        self.known = -(self.level if moving else self.coulomb) * direction
         return self.known, None
+
+    def _update_hold(self, error: float, speed: float, y: float, y_ref: float, k_star: int) -> None:
+        """End the hold (a new move, or a significant mean error), or begin one (arrived and at rest)."""
+        if self.holding:
+            if k_star > 0 or self._hold_broken(y, y_ref):
+                self.holding = False
+        elif k_star == 0 and abs(error) <= _ENTRY * self.hold_band and abs(speed) <= self.rest_velocity:
+            self._start_hold()
+            self._hold_broken(y, y_ref)
