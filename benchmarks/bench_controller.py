@@ -121,7 +121,26 @@ def main() -> None:
                 f"{best['qps_max']:7d}{'' if agree else '  (differs from fast!)'}"
             )
     print("target for offset-free EOMPC (fast): median <= 20 us, p99 <= 200 us, max <= 2000 us")
+    stick_slip()
     construction()
+
+
+def stick_slip(runs: int = 5) -> None:
+    """Controller.step of offset-free EOMPC with the friction model (controller.friction), timed inside
+    co-simulation runs of the `motor` scenario (the real FMU), all samples of `runs` noise seeds."""
+    from cosim import master, scenario
+
+    times = np.concatenate(
+        [
+            master.run(scenario.load("motor", [f"noise.seed={seed}"]), logs=[]).arrays["controller_time_s"]
+            for seed in range(1, runs + 1)
+        ]
+    )
+    t = times * 1e6
+    print(
+        f"offset-free-eompc  fast, friction model, motor scenario ({t.size} steps)"
+        f"{np.median(t):8.1f} {np.percentile(t, 99):8.1f} {t.max():8.1f}"
+    )
 
 
 def _ms(times: list[float]) -> str:

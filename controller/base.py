@@ -182,22 +182,15 @@ class Controller:
         sample[: layout.na] = x_hat
         u_hold = None
         if friction is not None:
-            n = self.model.n
-            y_hat = float(self.aug.C[0] @ x_hat)
-            known, u_hold = friction.disturbance(
-                x_hat[:n],
-                y_hat,
-                float(x_hat[n]),
-                float(sample[layout.sl_y][0]),
-                float(reference.y_ref[0]),
-                reference.k_star,
-            )
-            sample[n] += known  # the planner's disturbance: d^ plus the known friction
+            d_index = self.model.n
+            y_now = float(sample[layout.na + self.model.m])
+            known, u_hold = friction.disturbance(x_hat, y_now, float(reference.y_ref[0]), reference.k_star)
+            sample[d_index] += known  # the planner's disturbance: d^ plus the known friction
         plan = self.planner.plan(sample, reference.k_star)
         vector = plan.vector
         u = vector[: self.model.m]
         if friction is not None:
-            sample[self.model.n] = x_hat[self.model.n]
+            sample[d_index] = x_hat[d_index]
             if u_hold is not None:
                 u = np.full(1, u_hold)
         sample[layout.sl_u] = u
@@ -229,12 +222,15 @@ def _friction_model(kind: str, model: LTIModel, nd: int, settings: ControllerSet
             "friction_coulomb: expected a single-input single-output model with the input disturbance "
             f"(bd unset) but found m = {model.m}, p = {model.p}, bd = {settings.bd!r}"
         )
-    velocity_row = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
+    # on x~ = [x; d]: the estimated output C x (Cd = 0 unless set) and velocity C (A - I) x / dt
+    rows = np.zeros((2, model.n + nd))
+    rows[0] = augment(model, settings.bd, settings.cd, disturbance=True).C[0]
+    rows[1, : model.n] = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
     return FrictionModel(
         float(settings.friction_coulomb),
         float(settings.friction_hold_band),
         float(settings.friction_rest_velocity),
-        velocity_row,
+        rows,
     )
 
 

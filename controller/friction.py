@@ -28,6 +28,8 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -50,12 +52,18 @@ _MIN_HOLD_SAMPLES = 5
 """Samples of a hold before its mean measurement may end it."""
 
 
+def _sign(value: float) -> float:
+    return 1.0 if value > 0.0 else -1.0 if value < 0.0 else 0.0
+
+
 class FrictionModel:
     """The known friction disturbance of each sample (single input and output) and the hold state."""
 
-    def __init__(self, coulomb: float, hold_band: float, rest_velocity: float, velocity_row: NDArray[np.float64]):
+    def __init__(self, coulomb: float, hold_band: float, rest_velocity: float, rows: NDArray[np.float64]):
+        """``rows`` (2, n + 1): the estimated output and velocity on the augmented estimate [x^; d^]."""
         self.coulomb, self.hold_band, self.rest_velocity = coulomb, hold_band, rest_velocity
-        self._velocity_row = velocity_row  # estimated velocity = row @ x^
+        self._rows = rows
+        self._d_index = rows.shape[1] - 1
         self.holding = True
         self._first = self._sum = self._sum_sq = 0.0  # of the measurements since the hold began
         self._count = 0
@@ -83,7 +91,7 @@ class FrictionModel:
         mean = self._sum / n
         variance = max(self._sum_sq / n - mean * mean, 0.0)
         off = abs(y_ref - self._first - mean)
-        return off > self.hold_band and off > _SIGNIFICANCE * np.sqrt(variance / (n - 1))
+        return off > self.hold_band and off > _SIGNIFICANCE * math.sqrt(variance / (n - 1))
 
     def _start_hold(self) -> None:
         self.holding = True
@@ -91,19 +99,21 @@ class FrictionModel:
         self._count = 0
 
     def disturbance(
-        self, x_hat: NDArray[np.float64], y_hat: float, d_hat: float, y: float, y_ref: float, k_star: int
+        self, x_hat: NDArray[np.float64], y: float, y_ref: float, k_star: int
     ) -> tuple[float, float | None]:
-        """The known disturbance for the plan of this sample, and the hold input (None when moving)."""
+        """The known disturbance for the plan of this sample, and the hold input (None when moving), from
+        the augmented estimate [x^; d^], the measurement, the set point and the remaining motion time."""
+        y_hat, speed = (self._rows @ x_hat).tolist()
+        d_hat = float(x_hat[self._d_index])
         error = y_ref - y_hat
-        speed = float(self._velocity_row @ x_hat)
         self._update_hold(error, speed, y, y_ref, k_star)
         if self.holding:
             half = 0.5 * self.coulomb
-            u_hold = float(np.clip(0.0, -d_hat - half, -d_hat + half))
+            u_hold = min(max(0.0, -d_hat - half), -d_hat + half)
             self.known = -(u_hold + d_hat)
             return self.known, u_hold
         moving = abs(speed) > self.rest_velocity
-        direction = float(np.sign(speed) if moving else np.sign(error))
+        direction = _sign(speed if moving else error)
         if k_star > 0:
             self.level = self.coulomb
         elif moving and self.direction and direction != self.direction:

@@ -10,7 +10,7 @@ from cosim import scenario as sc
 
 KIND = "controller.by_kind.offset-free-eompc."
 FORMER = ["friction_coulomb=0", "n_min=4", "estimator.bandwidth_hz=8.0"]  # the tuning before issue 11
-MEETING = ["10 um move", "0.2 mm move", "0.05 m move", "-0.2 m move"]
+MEETING = ["nominal 0.2 m in 0.6 s", "10 um move", "0.2 mm move", "0.05 m move", "-0.2 m move"]
 
 
 @pytest.mark.parametrize("name", MEETING)
@@ -21,6 +21,11 @@ def test_moves_land_at_the_micrometre_on_time(name):
     assert worst.rms <= 1.5e-6
     assert worst.arrival <= 50e-6
     assert worst.settle is not None and worst.settle <= 0.2
+
+
+def test_the_nominal_move_costs_no_more_energy_than_before():
+    """233.55 A^2 with the tuning before issue 11 (8 Hz, N_min = 4, no friction model); at most 10 % more."""
+    assert master.run(sc.load("motor"), logs=[]).summary.energy_A2 <= 1.10 * 233.55
 
 
 def test_the_friction_model_is_what_removes_the_offset():
