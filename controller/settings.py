@@ -76,7 +76,10 @@ def _check_friction(coulomb: Any, band: Any, rest: Any) -> None:
             continue
         ok = isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
         if not ok or v < 0.0 or (v == 0.0 and not allow_zero):
-            raise SettingsError(f"{name}: expected a positive number but found {v!r}")
+            expected = "a number >= 0 (0 = off)" if name == "friction_coulomb" else "a positive number"
+            if name == "friction_rest_velocity":
+                expected = "a number >= 0"
+            raise SettingsError(f"{name}: expected {expected} but found {v!r}")
 
 
 def _stable_poles(value: Any) -> tuple[complex, ...]:

@@ -216,6 +216,9 @@ def test_run_drives_another_plant_without_the_scenarios_plant_parameters(runner,
     fmu = str(models.ensure_fmu("flexible_axis", 2))
     model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
     args = ["run", "--fmu", fmu, "--input", "motor_current", "--output", "load_position", "--model", model, "--no-logs"]
+    # the motor's own tuning (N_min = 3, its 0.3 A Coulomb friction) does not fit this order-4 axis
+    args += ["--set", "controller.by_kind.offset-free-eompc.n_min=4"]
+    args += ["--set", "controller.by_kind.offset-free-eompc.friction_coulomb=0"]
     result = invoke(runner, *args, "--json", "--set", "plant.parameters.friction=off")
     assert result.exit_code == 0, result.stderr
     summary = json.loads(result.stdout)

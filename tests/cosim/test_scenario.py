@@ -124,7 +124,8 @@ def test_by_kind_tunes_one_controller_and_is_checked():
     tuned = s.controller_for("offset-free-eompc").settings
     base = s.controller_for("offset-free-mpc").settings
     # gain = [] in the file: no explicit gain (TOML has no null), so the bandwidth places the poles.
-    assert (tuned.n_min, tuned.estimator.bandwidth_hz, tuned.estimator.gain) == (4, 8.0, None)
+    assert (tuned.n_min, tuned.estimator.bandwidth_hz, tuned.estimator.gain) == (3, 30.0, None)
+    assert (tuned.friction_coulomb, base.friction_coulomb) == (0.3, None)
     assert tuned.estimator.source == "bandwidth"
     assert (base.n_min, base.estimator.gain) == (6, (76.75, 47.40, 541.07))
     assert tuned.u_max == base.u_max == 3.0  # everything else is the [controller] table
@@ -146,7 +147,7 @@ def test_by_kind_tunes_one_controller_and_is_checked():
         ),
         (
             "controller.by_kind.eompc.y_max=0.1",
-            "moves.0.target (line 69): target 0.2 m is outside the position bounds [-0.25, 0.1] m",
+            "moves.0.target (line 77): target 0.2 m is outside the position bounds [-0.25, 0.1] m",
         ),
     ):
         with pytest.raises(sc.ScenarioError) as info:

@@ -48,9 +48,9 @@ def test_a_held_carriage_gets_no_current():
 @pytest.mark.parametrize(
     ("key", "value", "message"),
     [
-        ("friction_coulomb", -0.3, "friction_coulomb: expected a positive number but found -0.3"),
+        ("friction_coulomb", -0.3, r"friction_coulomb: expected a number >= 0 \(0 = off\) but found -0.3"),
         ("friction_hold_band", 0.0, "friction_hold_band: expected a positive number but found 0.0"),
-        ("friction_rest_velocity", "x", "friction_rest_velocity: expected a positive number but found 'x'"),
+        ("friction_rest_velocity", "x", "friction_rest_velocity: expected a number >= 0 but found 'x'"),
     ],
 )
 def test_bad_friction_settings_are_named(key, value, message):
