@@ -3,6 +3,7 @@
 The CLI turns a :class:`CosimError` into one line ``Error: ...`` and ``exit_code``; anything else is a
 bug and shows its traceback. ``controller`` and ``models`` import nothing of cosim and keep their own
 bases (``ControllerError``: bad input, 2; ``BuildError``: a failed build, 1), mapped in the CLI.
+Work stopped by signal N exits with 128 + N (:mod:`cosim.interrupts`).
 """
 
 from __future__ import annotations

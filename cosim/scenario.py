@@ -7,13 +7,15 @@ function of it alone. Every error names the key and, where the key came from a f
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from cosim.scenario_overrides import apply_override, merge, overridden_keys
+from cosim.scenario_overrides import apply_override, from_command_line, merge, overridden_keys
+from cosim.scenario_ranges import check_horizon, check_ranges
 from cosim.scenario_schema import (
     BUILTIN_FMU_PREFIX,
     ControllerSpec,
@@ -80,6 +82,7 @@ def load(
     for item in overrides:
         apply_override(data, item)
     keys = overridden_keys(overrides)
+    from_command_line(data, keys)
     if model_file is not None:
         data.setdefault("controller", {})["model"] = {"file": str(Path(model_file).resolve())}
         keys.append("controller.model.file")
@@ -90,7 +93,21 @@ def load(
     tuned = _tuned(raw, scenario.controller.by_kind, base_dir, src)
     scenario = replace(scenario, controller=controller, source=text, base_dir=base_dir, tuned=tuned)
     _check(scenario, src)
-    return scenario
+    return replace(scenario, kind_errors=_other_kind_errors(scenario, src))
+
+
+def _other_kind_errors(s: Scenario, src: Source) -> dict[str, str]:
+    """For each kind that a run may choose instead of the scenario's and that no by_kind table tunes:
+    the error its controller would raise, at its scenario key (found now, while the lines are known)."""
+    errors = {}
+    for kind in KINDS:
+        if kind == s.controller.kind or kind in s.tuned:
+            continue
+        try:
+            _check_sizes(s, s.controller, kind, ("controller",), src)
+        except ScenarioError as exc:
+            errors[kind] = f"{exc} (for controller kind {kind!r})"
+    return errors
 
 
 def load_model(path: Path) -> ModelSpec:
@@ -192,26 +209,16 @@ def _check_model(m: ModelSpec, path: tuple[str, ...], src: Source) -> None:
 
 
 def _check(s: Scenario, src: Source) -> None:
-    """Checks across keys that the types alone do not express (each settings class checks its own)."""
-
-    def fail(path: str, message: str) -> None:
-        raise src.error(tuple(path.split(".")), message)
-
-    if not s.duration > 0:
-        fail("duration", f"expected a positive run length in seconds, found {s.duration}")
-    if s.noise.std < 0:
-        fail("noise.std", f"expected a standard deviation >= 0, found {s.noise.std}")
+    """The range of every value (:mod:`cosim.scenario_ranges`), then the checks across keys that the
+    types alone do not express (each settings class checks its own)."""
+    check_ranges(s, src)
     if s.plant.fmi_version not in (2, 3):
-        fail("plant.fmi_version", f"expected 2 or 3, found {s.plant.fmi_version}")
+        raise src.error(("plant", "fmi_version"), f"expected 2 or 3, found {s.plant.fmi_version}")
     if s.controller.kind not in KINDS:
-        fail("controller.kind", f"unknown controller kind {s.controller.kind!r}, expected one of {', '.join(KINDS)}")
-    previous = -float("inf")
-    for i, move in enumerate(s.moves):
-        if move.motion_time < 0:
-            fail(f"moves.{i}.motion_time", f"expected a motion time >= 0, found {move.motion_time}")
-        if move.time < 0 or move.time < previous:
-            fail(f"moves.{i}.time", f"expected request times >= 0 in increasing order, found {move.time}")
-        previous = move.time
+        raise src.error(
+            ("controller", "kind"),
+            f"unknown controller kind {s.controller.kind!r}, expected one of {', '.join(KINDS)}",
+        )
     for kind, c in (("", s.controller), *s.tuned.items()):
         _check_controller(s, ("controller", "by_kind", kind) if kind else ("controller",), c, src)
 
@@ -219,6 +226,12 @@ def _check(s: Scenario, src: Source) -> None:
 def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src: Source) -> None:
     """The model of `c` and what it implies for the scenario: whole samples, reachable targets."""
     _check_model(c.model, (*path, "model"), src)
+    check_horizon(s, c.model.dt, src)
+    # the base controller runs as the scenario's kind unless a by_kind table tunes that kind (the
+    # other kinds a run may choose are checked when their controller is built)
+    kind = path[-1] if len(path) == 3 else s.controller.kind
+    if len(path) == 3 or kind not in s.tuned:
+        _check_sizes(s, c, kind, path, src)
     samples = s.duration / c.model.dt
     if round(samples) < 1 or abs(samples - round(samples)) > 1e-9 * max(1.0, samples):
         raise src.error(
@@ -231,6 +244,61 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
                 ("moves", str(i), "target"),
                 f"target {move.target} m is outside the position bounds [{bounds[0]}, {bounds[1]}] m",
             )
+
+
+_SIZES_CHECKED: dict[str, tuple[str, str] | None] = {}  # by repr of (kind, model, settings): the error
+
+
+def _check_sizes(s: Scenario, c: ControllerSpec, kind: str, path: tuple[str, ...], src: Source) -> None:
+    """The sizes of the bounds, of the disturbance model and of the estimator against the model's,
+    checked as the controller checks them (cheap: no horizon is built; once per distinct
+    controller), its error at the scenario key it names."""
+    key = repr((kind, c.model, c.settings))
+    if key not in _SIZES_CHECKED:
+        _SIZES_CHECKED[key] = _size_error(c, kind)
+    found = _SIZES_CHECKED[key]
+    if found is None:
+        return
+    kind_of_error, error = found
+    name, _, rest = error.partition(": ")
+    words = name.replace(",", " ").split() if re.fullmatch(r"[\w ,]+", name) else []  # "kalman_q, kalman_r: ..."
+    if name in c.settings.TOML_TYPES:
+        raise src.error(_origin(s, (*path, name)), rest)
+    if kind_of_error == "EstimatorError":
+        estimator = c.settings.estimator
+        source = {"bandwidth": "bandwidth_hz", "kalman": "kalman_q"}.get(estimator.source, estimator.source)
+        field = next((w for w in words if w in estimator.TOML_TYPES), source)
+        raise src.error(_origin(s, (*path, "estimator", field)), error)
+    raise src.error(_origin(s, (*path, "model")), error)
+
+
+def _origin(s: Scenario, key: tuple[str, ...]) -> tuple[str, ...]:
+    """A key of a by_kind table that the table does not set is the [controller] key it inherits."""
+    if len(key) > 3 and key[1] == "by_kind":
+        node: Any = s.controller.by_kind.get(key[2], {})
+        for part in key[3:]:
+            if not isinstance(node, dict) or part not in node:
+                return ("controller", *key[3:])
+            node = node[part]
+    return key
+
+
+def _size_error(c: ControllerSpec, kind: str) -> tuple[str, str] | None:
+    """The controller's error (its class name and message) for `c` as a `kind`, if it has one."""
+    from controller.base import resolve_bounds
+    from controller.errors import ControllerError
+    from controller.estimator import design_estimator
+    from controller.model import augment
+
+    try:
+        model = c.model.lti()
+        resolve_bounds(model, c.settings)
+        offset_free = kind != "eompc"
+        aug = augment(model, c.settings.bd, c.settings.cd, disturbance=offset_free)
+        design_estimator(aug, c.settings.estimator, allow_bandwidth_fallback=not offset_free)
+    except ControllerError as exc:
+        return type(exc).__name__, str(exc)
+    return None
 
 
 def _position_bounds(c: ControllerSpec) -> tuple[float, float] | None:

@@ -98,11 +98,13 @@ class _Group:
         self.last_time = last_time
 
 
-def write_indexed(path: Path, recording_id: str) -> None:
+def write_indexed(path: Path, recording_id: str, target: Path | None = None, summary: str | None = None) -> None:
     """Write the footer-less recording `path` again, with the RRD footer and merged chunks
-    (`ChunkMerger`), and the default blueprint; the new file replaces `path` once complete, so a
-    failure leaves the readable file without footer."""
-    partial = path.with_name(f".{path.name}.indexing")
+    (`ChunkMerger`), and the default blueprint; the new file replaces `target` (default: `path`) once
+    complete, so a failure leaves the readable file without footer. `summary`: a `run/summary`
+    document to add (for a recording whose run died before it wrote its own)."""
+    target = path if target is None else target
+    partial = target.with_name(f".{target.name}.indexing")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
     try:
         rec.save(partial, default_blueprint=default_blueprint())
@@ -112,9 +114,11 @@ def write_indexed(path: Path, recording_id: str) -> None:
             for chunk in RrdReader(path).stream():
                 merger.add(chunk)
         merger.finish()
+        if summary is not None:
+            rec.log("run/summary", rr.TextDocument(summary, media_type="text/plain"), static=True)
         rec.flush()
         rec.disconnect()
-        os.replace(partial, path)
+        os.replace(partial, target)
     except BaseException:
         rec.disconnect()
         partial.unlink(missing_ok=True)

@@ -1,4 +1,5 @@
-"""The two ways a sweep stops: bad input before any run, or a worker process that died."""
+"""How a sweep ends badly: bad input before any run (2), or runs that failed (1, after every other
+run was done and recorded; a worker that crashed is one failed run, and a new worker takes over)."""
 
 from __future__ import annotations
 
@@ -9,5 +10,5 @@ class SweepError(InputError):
     """A sweep that cannot start: a bad --vary item, or an output folder of another sweep."""
 
 
-class SweepFailed(FailureError):
-    """The sweep stopped (a worker process died); the rows written so far stay, start it again to resume."""
+class RunsFailed(FailureError):
+    """The sweep went through, but some of its runs failed (their rows say why): exit code 1."""

@@ -130,7 +130,8 @@ class Watch:
 
 
 def fmu_dirs(tmp: Path) -> list[Path]:
-    return sorted(tmp.glob("cosim-fmu-*"))
+    """Extracted FMUs in TMPDIR, or in the folder of a local worker there (cosim-worker-*)."""
+    return sorted([*tmp.glob("cosim-fmu-*"), *tmp.glob("cosim-worker-*/cosim-fmu-*")])
 
 
 def comparable(rows: list[dict], error_time: bool = True) -> dict[str, dict]:
@@ -335,7 +336,7 @@ def test_a_sweep_started_again_skips_the_runs_done(paper_local, tmp_path, worker
 
 def test_an_output_folder_of_another_sweep_is_refused(paper_local):
     local, _ = paper_local
-    with pytest.raises(SweepError, match="holds a sweep of another scenario"):
+    with pytest.raises(SweepError, match="holds a sweep with another scenario"):
         sweep("motor", **PAPER_GRID, out=local.out)
-    with pytest.raises(SweepError, match="its columns differ"):
+    with pytest.raises(SweepError, match=r"other --vary keys \(plant.parameters.mass there, noise.std here\)"):
         sweep("paper", ["noise.std=0.0,1e-6"], out=local.out)

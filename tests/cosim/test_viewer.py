@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import socket
+import subprocess
+import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +32,26 @@ CHROMIUM_ARGS = [
 # The colours of the series the default blueprint shows: plots drawn with the run's data have them,
 # the loading screen, the welcome screen and a blank page do not.
 SERIES_COLOURS = sorted({colour for _, _, _, colour in SERIES if colour != (150, 150, 150)})
+
+
+@contextmanager
+def chromium_page(sync_api, profile: Path, route=None):
+    """A page of the headless Debian Chromium (1600 x 1000), its profile in `profile`; `route`, if
+    given, sees every request."""
+    with sync_api.sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=str(CHROMIUM),
+            args=CHROMIUM_ARGS,
+            headless=True,
+            viewport={"width": 1600, "height": 1000},
+        )
+        try:
+            if route is not None:
+                context.route("**/*", route)
+            yield context.new_page()
+        finally:
+            context.close()
 
 
 def series_pixels(png: bytes) -> dict[tuple[int, int, int], int]:
@@ -92,33 +118,22 @@ def test_the_web_viewer_draws_the_recording_with_the_default_blueprint(recorded_
             route.abort()
 
     SCREENSHOT.parent.mkdir(exist_ok=True)
-    with viewer.serve_web(recorded_rrd) as web, sync_api.sync_playwright() as playwright:
-        context = playwright.chromium.launch_persistent_context(
-            str(tmp_path / "chromium-profile"),
-            executable_path=str(CHROMIUM),
-            args=CHROMIUM_ARGS,
-            headless=True,
-            viewport={"width": 1600, "height": 1000},
-        )
-        try:
-            context.route("**/*", loopback_only)
-            page = context.new_page()
-            console: list[str] = []
-            page.on("console", lambda message: console.append(message.text))
-            page.goto(web.url, wait_until="load", timeout=120_000)
-            deadline = time.monotonic() + 240
-            found: dict = {}
-            while time.monotonic() < deadline:
-                time.sleep(3)
-                png = page.screenshot()
-                found = series_pixels(png)
-                if sum(n > 150 for n in found.values()) >= 4:  # four series colours drawn as plot lines
-                    break
-            time.sleep(5)  # let the last frames of the layout settle
-            png = page.screenshot(path=str(SCREENSHOT))
+    profile = tmp_path / "chromium-profile"
+    with viewer.serve_web(recorded_rrd) as web, chromium_page(sync_api, profile, loopback_only) as page:
+        console: list[str] = []
+        page.on("console", lambda message: console.append(message.text))
+        page.goto(web.url, wait_until="load", timeout=120_000)
+        deadline = time.monotonic() + 240
+        found: dict = {}
+        while time.monotonic() < deadline:
+            time.sleep(3)
+            png = page.screenshot()
             found = series_pixels(png)
-        finally:
-            context.close()
+            if sum(n > 150 for n in found.values()) >= 4:  # four series colours drawn as plot lines
+                break
+        time.sleep(5)  # let the last frames of the layout settle
+        png = page.screenshot(path=str(SCREENSHOT))
+        found = series_pixels(png)
     drawn = sum(n > 150 for n in found.values())
     assert drawn >= 4, (
         f"the viewer did not draw the recording (series colours {found}, {distinct_colours(png)} distinct colours); "
@@ -126,3 +141,64 @@ def test_the_web_viewer_draws_the_recording_with_the_default_blueprint(recorded_
     )
     assert distinct_colours(png) > 50, f"a nearly uniform page: see {SCREENSHOT}"
     print(f"viewer screenshot: {SCREENSHOT}; blocked requests to the outside: {outside}")
+
+
+def not_recordings(folder: Path, recorded: Path) -> dict[str, tuple[Path, str]]:
+    """Files named .rrd that are no recording, with the reason the viewer gives."""
+    text, cut, empty = folder / "text.rrd", folder / "cut.rrd", folder / "empty.rrd"
+    text.write_text("hello\n")
+    data = recorded.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    empty.write_bytes(b"")
+    return {
+        "text": (text, "Failed to decode frame: file too small to be an RRD"),
+        "cut": (cut, "Failed to decode frame: Message payload"),
+        "empty": (empty, "Failed to decode frame: file too small to be an RRD"),
+    }
+
+
+def test_a_file_that_is_not_a_recording_is_refused_in_one_line(recorded_rrd, tmp_path):
+    from bad_inputs import cosim
+
+    for path, reason in not_recordings(tmp_path, recorded_rrd).values():
+        for args in (["--web"], []):
+            result = cosim("view", *args, str(path))
+            assert result.exit_code == 2, result.output
+            (line,) = result.stderr.splitlines()
+            assert line.startswith(f"Error: {path} is not a readable Rerun recording (Failed to read RRD file at ")
+            assert reason in line and line.endswith("); expected a .rrd file")
+
+
+def test_a_port_in_use_is_refused_before_the_server_starts(recorded_rrd):
+    from bad_inputs import assert_error, cosim
+
+    with socket.socket() as taken:
+        taken.bind((viewer.LOOPBACK, 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = cosim("view", "--web", str(recorded_rrd), "--port", str(port))
+    assert_error(result, f"port {port} is in use on 127.0.0.1; choose another --port")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_a_signal_stops_the_server_and_leaves_nothing(recorded_rrd, tmp_path, signum):
+    """`cosim view --web` in a process of its own, stopped by a signal: the rerun server (in its own
+    process group) goes too, its port is free again, and TMPDIR is empty."""
+    psutil = pytest.importorskip("psutil", reason="psutil finds the server process")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp), "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    port = viewer.free_port()
+    command = [sys.executable, "-m", "cosim", "view", "--web", str(recorded_rrd), "--port", str(port)]
+    with subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True) as process:
+        assert process.stderr is not None
+        first = process.stderr.readline()
+        assert first.startswith(f"Web viewer of {recorded_rrd} at http://127.0.0.1:{port}/"), first
+        (server,) = psutil.Process(process.pid).children()
+        process.send_signal(signum)
+        assert process.wait(timeout=30) == 0
+        assert process.stderr.read() == "Stopping the web viewer\n"
+    assert not server.is_running() or server.status() == psutil.STATUS_ZOMBIE
+    with socket.socket() as s:
+        s.bind((viewer.LOOPBACK, port))  # free again
+    assert list(tmp.iterdir()) == []
