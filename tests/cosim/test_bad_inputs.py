@@ -133,17 +133,17 @@ def test_every_numeric_key_of_a_builtin_scenario_has_a_range(name):
 
 
 def test_an_explicit_set_wins_over_the_files_by_kind_tuning():
-    """motor tunes offset-free EOMPC with [controller.by_kind.offset-free-eompc] n_min = 4; an explicit
+    """motor tunes offset-free EOMPC with [controller.by_kind.offset-free-eompc] n_min = 3; an explicit
     --set controller.n_min applies to every kind, --set controller.by_kind.KIND.n_min to one."""
     base = scenario.load("motor")
-    assert base.controller_for("offset-free-eompc").settings.n_min == 4
+    assert base.controller_for("offset-free-eompc").settings.n_min == 3
     assert base.controller_for("eompc").settings.n_min == 6
-    s = scenario.load("motor", ["controller.n_min=3"])
-    assert [s.controller_for(k).settings.n_min for k in scenario.KINDS] == [3, 3, 3]
+    s = scenario.load("motor", ["controller.n_min=4"])
+    assert [s.controller_for(k).settings.n_min for k in scenario.KINDS] == [4, 4, 4]
     s = scenario.load("motor", ["controller.estimator.bandwidth_hz=5"])
     assert s.controller_for("offset-free-eompc").settings.estimator.bandwidth_hz == 5
     s = scenario.load("motor", ["controller.by_kind.eompc.n_min=5"])
-    assert [s.controller_for(k).settings.n_min for k in scenario.KINDS] == [4, 5, 6]
+    assert [s.controller_for(k).settings.n_min for k in scenario.KINDS] == [3, 5, 6]
 
 
 def test_a_set_fmu_path_is_relative_to_the_working_directory(private_tmp):
