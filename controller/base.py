@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
 from .estimator import design_estimator
+from .friction import FrictionModel
 from .model import LTIModel, as_matrix, augment
 from .mpc import OffsetFreeMPCPlanner
 from .plan import Planner, PlannerSetup
@@ -151,6 +152,7 @@ class Controller:
         self._slices = (layout.sl_y, layout.sl_r, layout.sl_u)
         self._sizes = (layout.na, model.n, model.m, model.p)
         self._plan_size = setup.plan_size
+        self.friction = _friction_model(kind, model, aug.nd, settings)
         self.reset(np.zeros(model.p))
 
     def reset(self, y0: ArrayLike) -> None:
@@ -166,6 +168,8 @@ class Controller:
         sample[layout.sl_u] = u_ref
         sample[layout.sl_r] = y0
         self.planner.reset()
+        if self.friction is not None:
+            self.friction.reset()
 
     def step(self, y: ArrayLike, reference: Reference) -> ControlStep:
         """One sample: measurement ``y`` (p,) and ``reference`` in, the input and diagnostics out."""
@@ -175,10 +179,22 @@ class Controller:
         na, n, m, p = self._sizes
         sample[sl_y] = y
         sample[sl_r] = reference.y_ref
+        friction = self.friction
+        if friction is not None:
+            sample[sl_u] += friction.known  # the input the model saw: u_prev plus the known friction
         x_hat = self._estimate @ sample
         sample[:na] = x_hat
+        u_hold = None
+        if friction is not None:
+            y_now = float(sample[na + m])
+            known, u_hold = friction.disturbance(x_hat, y_now, float(reference.y_ref[0]), reference.k_star)
+            sample[n] += known  # the planner's disturbance: d^ plus the known friction
         vector, horizon, status, qps, iterations = self.planner.plan(sample, reference.k_star)
         u = vector[:m]
+        if friction is not None:
+            sample[n] = x_hat[n]
+            if u_hold is not None:
+                u = np.full(1, u_hold)
         sample[sl_u] = u
         u_ref = self._input_target @ sample
         n_inputs = self._n_inputs
@@ -197,6 +213,27 @@ class Controller:
             u_plan=vector[:n_inputs].reshape(self.n_max, m),
             y_plan=vector[n_inputs : self._plan_size].reshape(self.n_max + 1, p),
         )
+
+
+def _friction_model(kind: str, model: LTIModel, nd: int, settings: ControllerSettings) -> FrictionModel | None:
+    """The friction model of ``settings.friction_coulomb`` (offset-free kinds, input disturbance, SISO)."""
+    if not settings.friction_coulomb or kind == "eompc":
+        return None
+    if model.m != 1 or model.p != 1 or nd != 1 or settings.bd is not None:
+        raise SettingsError(
+            "friction_coulomb: expected a single-input single-output model with the input disturbance "
+            f"(bd unset) but found m = {model.m}, p = {model.p}, bd = {settings.bd!r}"
+        )
+    # on x~ = [x; d]: the estimated output C x (Cd = 0 unless set) and velocity C (A - I) x / dt
+    rows = np.zeros((2, model.n + nd))
+    rows[0] = augment(model, settings.bd, settings.cd, disturbance=True).C[0]
+    rows[1, : model.n] = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
+    return FrictionModel(
+        float(settings.friction_coulomb),
+        float(settings.friction_hold_band),
+        float(settings.friction_rest_velocity),
+        rows,
+    )
 
 
 def make_controller(kind: str, model: LTIModel, settings: ControllerSettings | None = None) -> Controller:
