@@ -176,7 +176,16 @@ def _with_model_file(
         file = (base_dir or Path.cwd()) / file
     if not file.is_file():
         raise src.error((*path, "model", "file"), f"model file {str(file)!r} does not exist")
-    return replace(c, model=replace(load_model(file), file=str(file)))
+    c = replace(c, model=replace(load_model(file), file=str(file)))
+    from cosim.modelfile import ModelFileError, read_friction  # the [friction] table `cosim identify` writes
+
+    try:
+        friction = read_friction(file)
+    except ModelFileError as exc:
+        raise src.error((*path, "model", "file"), str(exc)) from None
+    if friction is not None and c.settings.friction_coulomb is None:  # a level the scenario sets wins
+        c = replace(c, settings=replace(c.settings, friction_coulomb=friction.coulomb_A))
+    return c
 
 
 def _tuned(

@@ -187,3 +187,18 @@ def test_eompc_on_the_identified_carriage(tmp_path: Path, carriage_fmu: Path, ca
     exact = write_lti(tmp_path / "exact.toml", rigid_zoh(CARRIAGE["m"], CARRIAGE["b"], CARRIAGE["kt"]))
     reference = master.run(scenario.load("motor", sets, model_file=exact, plant_fmu=carriage_fmu), logs=[]).summary
     assert identified.rms_error_m == pytest.approx(reference.rms_error_m, abs=0.3e-6)
+
+
+def test_the_controller_takes_the_friction_level_from_the_model_file(
+    tmp_path: Path, carriage: idm.Identification
+) -> None:
+    """A scenario that sets no friction level gets the model file's Coulomb level (what `identify`
+    found); a level the scenario sets, 0 (off) included, wins."""
+    path = idm.write_model(tmp_path / "carriage.toml", carriage)
+    taken = scenario.load("paper", model_file=path).controller_for("offset-free-eompc").settings
+    assert taken.friction_coulomb == carriage.friction.coulomb_A
+    off = scenario.load("paper", ["controller.friction_coulomb=0"], model_file=path).controller_for().settings
+    assert off.friction_coulomb == 0.0
+    motor = scenario.load("motor", model_file=path)
+    assert motor.controller_for("offset-free-eompc").settings.friction_coulomb == 0.3  # its by_kind level
+    assert motor.controller_for("eompc").settings.friction_coulomb == carriage.friction.coulomb_A
