@@ -79,6 +79,8 @@ def load(
         if isinstance(plant, dict):
             plant["fmu"] = str(Path(plant_fmu).resolve())
             plant["parameters"] = {}
+    if model_file is not None and _has_friction(model_file):
+        _drop_friction_level(data.get("controller"))  # `--model` brings its plant's level (--set still wins)
     for item in overrides:
         apply_override(data, item)
     keys = overridden_keys(overrides)
@@ -160,6 +162,24 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str, Path | None]:
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
     return text, str(path), path.resolve().parent
+
+
+def _has_friction(model_file: Path) -> bool:
+    """Whether a model file (read fully later, with its errors at their keys) has a [friction] table."""
+    try:
+        return "friction" in tomllib.loads(Path(model_file).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+
+
+def _drop_friction_level(controller: Any) -> None:
+    """The scenario's friction_coulomb, in [controller] and every by_kind table."""
+    if not isinstance(controller, dict):
+        return
+    controller.pop("friction_coulomb", None)
+    for table in (controller.get("by_kind") or {}).values():
+        if isinstance(table, dict):
+            table.pop("friction_coulomb", None)
 
 
 def _with_model_file(

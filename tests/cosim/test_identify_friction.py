@@ -5,6 +5,7 @@ offset-free EOMPC on the identified models. Real FMUs, real experiments, real co
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -159,33 +160,47 @@ def test_the_model_file_carries_the_friction(tmp_path: Path, carriage: idm.Ident
 # -- offset-free EOMPC on the identified models, friction on -------------------------------------------
 
 
-def test_eompc_on_the_identified_motor_matches_its_exact_model(tmp_path: Path, motor: idm.Identification) -> None:
-    """On the motor's `physical` friction and cogging the identified model ends at 1 um RMS. The
-    arrival error (80-95 um, the move ending on stick-slip) is that of the exact zero-order-hold model
-    too; the paper's rounded model happens to arrive 30 um short."""
-    identified = master.run(scenario.load("motor", model_file=idm.write_model(tmp_path / "m.toml", motor)), logs=[])
-    exact = write_lti(tmp_path / "exact.toml", rigid_zoh(MOTOR["m"], MOTOR["b"], MOTOR["kf"]))
-    reference = master.run(scenario.load("motor", model_file=exact), logs=[])
-    assert identified.summary.rms_error_m <= 1.5e-6
-    arrival = abs(identified.summary.moves[0].error_at_arrival_m)
-    assert arrival <= abs(reference.summary.moves[0].error_at_arrival_m) + 15e-6
+SEEDS = (1, 2, 3)  # noise seeds: the accuracy is the tuning's, not one lucky noise sequence
+
+
+def assert_accurate(load: Callable[[int], scenario.Scenario]) -> None:
+    """At most 1.5 um RMS over the last 0.5 s and 50 um at the requested arrival, for every seed."""
+    for seed in SEEDS:
+        summary = master.run(load(seed), logs=[]).summary
+        assert summary.rms_error_m <= 1.5e-6, (seed, summary.rms_error_m)
+        assert abs(summary.moves[0].error_at_arrival_m) <= 50e-6, (seed, summary.moves[0].error_at_arrival_m)
+
+
+def test_eompc_on_the_identified_motor(tmp_path: Path, motor: idm.Identification) -> None:
+    """On the motor's `physical` friction and cogging, with the identified model and its friction level
+    (the model file's [friction], which `--model` brings): measured 0.59-0.89 um, 2.4-2.9 um at the arrival."""
+    path = idm.write_model(tmp_path / "m.toml", motor)
+    assert (
+        scenario.load("motor", model_file=path).controller_for().settings.friction_coulomb == motor.friction.coulomb_A
+    )
+    assert_accurate(lambda seed: scenario.load("motor", [f"noise.seed={seed}"], model_file=path))
 
 
 def test_eompc_on_the_identified_flexible_axis(tmp_path: Path, flexible: idm.Identification) -> None:
+    """Measured 0.60-0.82 um, at most 0.9 um at the arrival."""
     path = idm.write_model(tmp_path / "flexible.toml", flexible)
-    summary = master.run(scenario.load("flexible", model_file=path), logs=[]).summary
-    assert summary.rms_error_m <= 1.5e-6
-    assert abs(summary.moves[0].error_at_arrival_m) <= 50e-6
+    assert_accurate(lambda seed: scenario.load("flexible", [f"noise.seed={seed}"], model_file=path))
 
 
 def test_eompc_on_the_identified_carriage(tmp_path: Path, carriage_fmu: Path, carriage: idm.Identification) -> None:
+    """The third-party axis with N_min = n (2) and a 6 Hz estimator: measured 0.54-0.76 um, 0.5 um at
+    the arrival; and the same accuracy as with its exact model."""
     sets = CARRIAGE_VARIABLES + CARRIAGE_TUNING
     path = idm.write_model(tmp_path / "carriage.toml", carriage)
+    assert_accurate(
+        lambda seed: scenario.load("motor", [*sets, f"noise.seed={seed}"], model_file=path, plant_fmu=carriage_fmu)
+    )
     identified = master.run(scenario.load("motor", sets, model_file=path, plant_fmu=carriage_fmu), logs=[]).summary
-    assert identified.rms_error_m <= 1.5e-6
-    assert abs(identified.moves[0].error_at_arrival_m) <= 50e-6
     exact = write_lti(tmp_path / "exact.toml", rigid_zoh(CARRIAGE["m"], CARRIAGE["b"], CARRIAGE["kt"]))
-    reference = master.run(scenario.load("motor", sets, model_file=exact, plant_fmu=carriage_fmu), logs=[]).summary
+    sets_exact = [*sets, f"controller.friction_coulomb={carriage.friction.coulomb_A}"]  # the same level
+    reference = master.run(
+        scenario.load("motor", sets_exact, model_file=exact, plant_fmu=carriage_fmu), logs=[]
+    ).summary
     assert identified.rms_error_m == pytest.approx(reference.rms_error_m, abs=0.3e-6)
 
 
@@ -193,12 +208,13 @@ def test_the_controller_takes_the_friction_level_from_the_model_file(
     tmp_path: Path, carriage: idm.Identification
 ) -> None:
     """A scenario that sets no friction level gets the model file's Coulomb level (what `identify`
-    found); a level the scenario sets, 0 (off) included, wins."""
+    found); a level set with --set, 0 (off) included, wins."""
     path = idm.write_model(tmp_path / "carriage.toml", carriage)
     taken = scenario.load("paper", model_file=path).controller_for("offset-free-eompc").settings
     assert taken.friction_coulomb == carriage.friction.coulomb_A
     off = scenario.load("paper", ["controller.friction_coulomb=0"], model_file=path).controller_for().settings
     assert off.friction_coulomb == 0.0
+    # `--model` (load's model_file) brings its plant's level, over the scenario's own (the motor's 0.3 A)
     motor = scenario.load("motor", model_file=path)
-    assert motor.controller_for("offset-free-eompc").settings.friction_coulomb == 0.3  # its by_kind level
-    assert motor.controller_for("eompc").settings.friction_coulomb == carriage.friction.coulomb_A
+    assert motor.controller_for("offset-free-eompc").settings.friction_coulomb == carriage.friction.coulomb_A
+    assert scenario.load("motor").controller_for("offset-free-eompc").settings.friction_coulomb == 0.3
