@@ -321,6 +321,11 @@ def _size_error(c: ControllerSpec, kind: str) -> tuple[str, str] | None:
 
     try:
         model = c.model.lti()
+        if kind != "offset-free-mpc" and c.settings.n_min * model.m < model.n:  # as the EOMPC planner checks
+            return "SettingsError", (
+                f"n_min: expected at least n/m = {model.n / model.m:g} samples (to reach rest from any state) "
+                f"but found {c.settings.n_min}"
+            )
         resolve_bounds(model, c.settings)
         offset_free = kind != "eompc"
         aug = augment(model, c.settings.bd, c.settings.cd, disturbance=offset_free)

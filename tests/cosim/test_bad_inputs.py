@@ -176,3 +176,15 @@ def test_a_size_error_of_another_kind_chosen_on_the_command_line_names_its_key(p
         "estimated states but found 2 (for controller kind 'offset-free-eompc')",
     )
     assert not (private_tmp / "logs").exists()
+
+
+def test_an_n_min_too_short_for_the_model_names_its_key(private_tmp):
+    """The motor's tuning (N_min = 3) with a model of order 4 (n/m = 4): refused at load, at the key."""
+    from importlib import resources
+
+    model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
+    assert_error(
+        cosim("run", "--model", model, "--no-logs"),
+        "scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line 71): expected at least n/m = 4 "
+        "samples (to reach rest from any state) but found 3",
+    )
