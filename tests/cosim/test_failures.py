@@ -7,7 +7,6 @@ buffer the real fmi2GetReal call fills; signals and crashes are in test_faults.p
 
 import json
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +41,7 @@ def test_fmu_error_mid_run(tmp_path, monkeypatch):
         def wrapped(y, ref):
             result = step(y, ref)
             if wrapped.k >= FAIL_AT:
-                result = replace(result, u=np.array([math.nan]))
+                result = result._replace(u=np.array([math.nan]))  # a ControlStep is a named tuple
             wrapped.k += 1
             return result
 
