@@ -178,6 +178,43 @@ def motion_time_rises(png: bytes) -> int:
     return int(np.count_nonzero(np.diff(columns) > 3) + 1) if columns.size else 0
 
 
+def run_done(said: list[str]) -> bool:
+    return any("Run done" in line for line in said)
+
+
+def watch(page, said: list[str], later: Path) -> list[tuple[int, bool]]:
+    """Screenshots of the live viewer: the first once a move is drawn, then every 5 s until more are
+    (moves drawn, and whether the run was still going at that screenshot)."""
+    shots: list[tuple[int, bool]] = []
+    deadline = time.monotonic() + 180
+    while not shots or shots[-1][0] == 0 and time.monotonic() < deadline:  # until a move is drawn
+        time.sleep(1)
+        shots = [(motion_time_rises(page.screenshot()), not run_done(said))]
+    while len(shots) < 2 or shots[-1][0] <= shots[0][0] and time.monotonic() < deadline:
+        time.sleep(5)  # the viewer may lag behind the run: it keeps the stream until Ctrl-C
+        shots.append((motion_time_rises(page.screenshot(path=str(later))), not run_done(said)))
+    return shots
+
+
+def stop_after_the_run(proc: subprocess.Popen[str], said: list[str], reader: threading.Thread) -> None:
+    """Let the run go to its end (the viewer then waits for Ctrl-C), then Ctrl-C."""
+    deadline = time.monotonic() + 120
+    while not run_done(said) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    reader.join(timeout=30)
+
+
+def assert_same_recording(live_rrd: Path, alone_rrd: Path) -> None:
+    """The same values, sample by sample, but the controller's wall time."""
+    live, alone = read_rrd(live_rrd), read_rrd(alone_rrd)
+    assert live.keys() == alone.keys() and live["t"].size == 4000
+    for name in live:
+        if name != "solve_time_s":
+            assert np.array_equal(live[name], alone[name], equal_nan=True), name
+
+
 @pytest.mark.slow
 def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
     if not CHROMIUM.is_file():
@@ -186,58 +223,27 @@ def test_a_browser_watches_the_plots_grow_and_the_file_is_the_same(tmp_path):
     file = tmp_path / "moves.toml"
     file.write_text(scenario.builtin_text("paper") + MOVES, encoding="utf-8")
     args = ["--set", "duration=40"]
-    proc = cosim(
-        "run",
-        str(file),
-        *args,
-        "--live",
-        "--realtime",
-        "--out",
-        str(tmp_path / "live"),
-        tmpdir=tmp_path / "tmp",
-        stdout=subprocess.DEVNULL,
-    )
+    live_out = ["--live", "--realtime", "--out", str(tmp_path / "live")]
+    proc = cosim("run", str(file), *args, *live_out, tmpdir=tmp_path / "tmp", stdout=subprocess.DEVNULL)
     said: list[str] = []  # its stderr, line by line, as it comes
     reader = threading.Thread(target=lambda: said.extend(iter(proc.stderr.readline, "")), daemon=True)
-    shots: list[tuple[int, bool]] = []  # moves drawn, and whether the run was still going
     try:
         found = URL.fullmatch(proc.stderr.readline())
         assert found
         reader.start()
         with chromium_page(sync_api, tmp_path / "chromium-profile") as page:
             page.goto(found.group(1), wait_until="load", timeout=120_000)
-            deadline = time.monotonic() + 180
-            while not shots or shots[-1][0] == 0 and time.monotonic() < deadline:  # until a move is drawn
-                time.sleep(1)
-                shots = [(motion_time_rises(page.screenshot()), not any("Run done" in x for x in said))]
-            while len(shots) < 2 or shots[-1][0] <= shots[0][0] and time.monotonic() < deadline:
-                time.sleep(5)  # the viewer may lag behind the run: it keeps the stream until Ctrl-C
-                png = page.screenshot(path=str(tmp_path / "later.png"))
-                shots.append((motion_time_rises(png), not any("Run done" in x for x in said)))
+            shots = watch(page, said, tmp_path / "later.png")
     finally:
-        deadline = time.monotonic() + 120
-        while not any("Run done" in x for x in said) and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.5)  # the run goes to its end, then the viewer waits for Ctrl-C
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=120)
-        reader.join(timeout=30)
+        stop_after_the_run(proc, said, reader)
     assert proc.returncode == 0, said
     assert said[-2:] == ["Run done; the live viewer stays open until Ctrl-C\n", "Stopping the live viewer\n"]
     (first, running), (last, _) = shots[0], shots[-1]
     assert running, f"the first screenshot came after the run ({shots})"
     assert 1 <= first < last, f"moves drawn: {shots}; see {tmp_path / 'later.png'}"
-    live, alone = (
-        read_rrd(tmp_path / "live.rrd"),
-        read_rrd(
-            Path(
-                master.run(scenario.load(str(file), args[1:]), logs=["rrd"], out=tmp_path / "alone").summary.logs["rrd"]
-            )
-        ),
-    )
-    assert live.keys() == alone.keys() and live["t"].size == 4000
-    for name in live:
-        if name != "solve_time_s":  # the controller's wall time
-            assert np.array_equal(live[name], alone[name], equal_nan=True), name
+    alone = master.run(scenario.load(str(file), args[1:]), logs=["rrd"], out=tmp_path / "alone").summary.logs["rrd"]
+    assert alone is not None
+    assert_same_recording(tmp_path / "live.rrd", Path(alone))
     print(f"moves drawn in the live viewer, screenshots about 5 s apart (and the run still going): {shots}")
 
 
