@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import controller as ctl
+from cosim import controller_fmu as ctrl_fmu
 from cosim import fmu as fmu_mod
 from cosim import interrupts
 from cosim.errors import FailureError
@@ -112,23 +113,43 @@ def run(
     session: Session | None = None,
     isolated: bool = False,
     realtime: float | None = None,
+    controller_fmu: Path | None = None,
 ) -> RunResult:
     """Run one co-simulation. `logs`: which of "rrd", "mcap" (and "live") to write (None: as the
     scenario says). With a `session`, the FMU instance and the prepared controller are reused from
     earlier runs. `isolated`: the FMU in a supervised child process (`cosim.supervise`; not with a
     session), so that an FMU crashing it is a RunFailed naming the FMU and the time, its logs
     repaired. `realtime`: pace the loop at that factor of real time (`cosim.pacing`; None: as fast as
-    it goes)."""
+    it goes). `controller_fmu`: step this controller FMU (`cosim export`) instead of the Python
+    controller (not with a session)."""
+    if controller_fmu is not None and session is not None:
+        raise ValueError("run: a controller FMU cannot run in a session")
     if isolated and session is None:
         from cosim import supervise
 
         if supervise.AVAILABLE:
             shared = supervise.SharedArrays()
             prepared = prepare(
-                scenario, kind=kind, fmu=fmu, logs=logs, out=out, allocate=shared.allocate, realtime=realtime
+                scenario,
+                kind=kind,
+                fmu=fmu,
+                logs=logs,
+                out=out,
+                allocate=shared.allocate,
+                realtime=realtime,
+                controller_fmu=controller_fmu,
             )
             return result(prepared, supervise.execute(prepared, progress))
-    prepared = prepare(scenario, kind=kind, fmu=fmu, logs=logs, out=out, session=session, realtime=realtime)
+    prepared = prepare(
+        scenario,
+        kind=kind,
+        fmu=fmu,
+        logs=logs,
+        out=out,
+        session=session,
+        realtime=realtime,
+        controller_fmu=controller_fmu,
+    )
     return result(prepared, execute(prepared, progress, session))
 
 
@@ -158,7 +179,7 @@ def result(run: Prepared, outcome: Outcome) -> RunResult:
 class Prepared:
     """One run, prepared before its first sample: what the loop, the recorders and the summary need."""
 
-    controller: ctl.Controller
+    controller: ctl.Controller | ctrl_fmu.ControllerInfo  # the Python controller, or the controller FMU to open
     moves: tuple[ctl.Move, ...]
     noise: np.ndarray  # one measurement-noise value per sample; its size is the number of samples
     arrays: dict[str, np.ndarray]  # _ARRAYS, filled by the loop
@@ -191,11 +212,17 @@ def prepare(
     session: Session | None = None,
     out: Path | None = None,
     realtime: float | None = None,
+    controller_fmu: Path | None = None,
 ) -> Prepared:
     """Everything before the FMU is opened: the controller, the FMU path, the logs' names, the arrays
     (from `allocate(steps)`); an error here leaves nothing behind."""
-    kind = kind or scenario.controller.kind
-    controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
+    controller: ctl.Controller | ctrl_fmu.ControllerInfo
+    if controller_fmu is not None:
+        controller = ctrl_fmu.prepare(scenario, kind, controller_fmu)
+        kind = controller.kind
+    else:
+        kind = kind or scenario.controller.kind
+        controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
     path = plant_path(scenario, fmu)
     v = scenario.plant.variables
     mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
@@ -226,6 +253,7 @@ def prepare(
             settle_band=scenario.summary.settle_band,
             rms_window=scenario.summary.rms_window,
             logs=log_paths,
+            controller_fmu=None if controller_fmu is None else str(controller_fmu),
         ),
         plant=(path, mapping, dict(scenario.plant.parameters)),
         realtime=realtime,
@@ -241,10 +269,15 @@ def execute(run: Prepared, progress: Progress | None = None, session: Session | 
     else:
         plant_context = fmu_mod.Plant(path, mapping, parameters)
     with plant_context as plant:
+        if isinstance(run.controller, ctrl_fmu.ControllerInfo):
+            with ctrl_fmu.ControllerFmu(run.controller) as controller:
+                return _execute(run, plant, progress, controller)
         return _execute(run, plant, progress)
 
 
-def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> Outcome:
+def _execute(
+    run: Prepared, plant: fmu_mod.Plant, progress: Progress | None, controller: ctrl_fmu.ControllerFmu | None = None
+) -> Outcome:
     """The loop, then the summary and the closed logs, whatever stopped the loop."""
     try:
         recorders = open_recorders(run.log_kinds, run.stem, run.info) if run.stem is not None else []
@@ -256,12 +289,15 @@ def _execute(run: Prepared, plant: fmu_mod.Plant, progress: Progress | None) -> 
     start = time.perf_counter()
     try:
         with interrupts.handled(stop.handler):
-            _loop(run, plant, recorders, progress, stop, pacer)
+            if controller is not None:
+                ctrl_fmu.loop(run, plant, controller, recorders, progress, stop, pacer)
+            else:
+                _loop(run, plant, recorders, progress, stop, pacer)
     except KeyboardInterrupt as exc:
         stop.finalising = True
         stop.signum = stop.signum or interrupts.signum_of(exc)
         error = f"interrupted by {interrupts.signal_name(stop.signum)} at t = {_time_done(run):g} s"
-    except (fmu_mod.PlantError, ctl.ControllerError, RecorderError) as exc:
+    except (fmu_mod.PlantError, ctl.ControllerError, RecorderError, ctrl_fmu.ControllerFmuError) as exc:
         error = f"{exc}"
     except OSError as exc:  # a full disk, a removed folder: the logs cannot be written
         error = f"writing the logs failed at t = {_time_done(run):g} s: {exc}"
@@ -335,6 +371,8 @@ def _loop(
     pacer: Pacer | None = None,
 ) -> None:
     controller, moves, noise, a = run.controller, run.moves, run.noise, run.arrays
+    if not isinstance(controller, ctl.Controller):
+        raise TypeError("_loop: expected a Python controller (a controller FMU runs in controller_fmu.loop)")
     dt, steps = controller.dt, noise.size
     u_min, u_max = run.current_bounds
     first = plant.read()

@@ -80,6 +80,7 @@ class RunSummary:
     status: str = "ok"  # "ok" or "failed"
     error: str | None = None
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
+    controller_fmu: str | None = None  # the controller FMU that ran in place of the Python controller
 
     def to_dict(self) -> dict[str, Any]:
         result = json_safe(asdict(self))
@@ -106,6 +107,7 @@ class SummaryInputs:
     settle_band: float  # [summary] of the scenario
     rms_window: float
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
+    controller_fmu: str | None = None  # the controller FMU of `cosim run --controller-fmu`
 
 
 def summarize(
@@ -150,6 +152,7 @@ def summarize(
         status="ok" if error is None else "failed",
         error=error,
         logs=dict(inputs.logs),
+        controller_fmu=inputs.controller_fmu,
     )
 
 

@@ -36,6 +36,10 @@ _SHARED = _PACKAGE / "src"
 _HEADERS = _PACKAGE / "include"
 _SHARED_SOURCES = {2: ("instance.c", "fmi2Functions.c"), 3: ("instance.c", "fmi3Functions.c", "fmi3Unsupported.c")}
 _SHARED_HEADERS = {2: ("instance.h", "model.h"), 3: ("instance.h", "model.h", "fmi3Instance.h")}
+SHARED_GLUE_DIR = _SHARED
+"""The FMI glue shared by the plants (``fmi3Unsupported.c`` is shared with the controller FMU too)."""
+FMI_HEADERS_DIR = _HEADERS
+"""The FMI 2.0 and 3.0 headers, one folder each: ``fmi2/``, ``fmi3/``."""
 _CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")
 _COMPILERS = ("cc", "gcc", "clang")
 
@@ -103,7 +107,7 @@ def build_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path |
     """
     target = fmu_path(plant, fmi_version, out_dir)
     compiler = find_compiler()
-    platform_dir, suffix = _platform(fmi_version)
+    platform_dir, suffix = platform_folder(fmi_version)
     description = _description(plant, fmi_version)
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"{plant}_fmi{fmi_version}_") as work:
@@ -112,14 +116,14 @@ def build_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path |
         c_files = _stage_sources(plant, description, sources)
         library = root / "binaries" / platform_dir / f"{description.model_identifier}{suffix}"
         library.parent.mkdir(parents=True)
-        _compile(compiler, sources, c_files, library, f"{plant} (FMI {fmi_version}.0)")
+        compile_library(compiler, sources, c_files, library, f"{plant} (FMI {fmi_version}.0)")
         model_description = (_PACKAGE / plant / f"modelDescription.fmi{fmi_version}.xml").read_text()
         if fmi_version == 2:
-            model_description = _with_source_files(model_description, c_files)
+            model_description = with_source_files(model_description, c_files)
         else:
-            (sources / "buildDescription.xml").write_text(_build_description(description.model_identifier, c_files))
+            (sources / "buildDescription.xml").write_text(build_description(description.model_identifier, c_files))
         (root / "modelDescription.xml").write_text(model_description)
-        _zip_atomically(root, target)
+        zip_atomically(root, target)
     return target
 
 
@@ -165,7 +169,8 @@ def _check_arguments(plant: str, fmi_version: int) -> None:
         raise ValueError(f"fmi_version: expected one of {FMI_VERSIONS} but found {fmi_version!r}")
 
 
-def _platform(fmi_version: int) -> tuple[str, str]:
+def platform_folder(fmi_version: int) -> tuple[str, str]:
+    """The binaries/ folder of this platform for `fmi_version` and the shared library's suffix."""
     system, machine = platform.system(), platform.machine().lower()
     machine = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
     if system == "Linux" and machine == "x86_64":
@@ -196,13 +201,21 @@ def _description(plant: str, fmi_version: int) -> codegen.Description:
     return descriptions[fmi_version]
 
 
-def _compile(compiler: list[str], sources: Path, c_files: list[str], library: Path, what: str) -> None:
+def compile_library(
+    compiler: list[str],
+    sources: Path,
+    c_files: list[str],
+    library: Path,
+    what: str,
+    include_dirs: tuple[str, ...] = (".",),
+) -> None:
+    """Compile `c_files` (relative to `sources`) into the shared `library`; BuildError (one line,
+    the compiler's first errors) when they do not compile. `include_dirs` are relative to `sources`."""
     command = [
         *compiler,
         *_CFLAGS,
         "-shared",
-        "-I",
-        str(sources),
+        *(flag for d in include_dirs for flag in ("-I", str(sources / d))),
         *(str(sources / f) for f in c_files),
         "-o",
         str(library),
@@ -220,7 +233,7 @@ def _compile(compiler: list[str], sources: Path, c_files: list[str], library: Pa
         raise BuildError(f"compiling {what} with {compiler[0]} failed: " + " | ".join(errors[:3]))
 
 
-def _with_source_files(xml: str, c_files: list[str]) -> str:
+def with_source_files(xml: str, c_files: list[str]) -> str:
     """Insert the FMI 2.0 <SourceFiles> list into the CoSimulation element."""
     files = "".join(f'\n      <File name="{name}"/>' for name in c_files)
     replacement = f"\\1>\n    <SourceFiles>{files}\n    </SourceFiles>\n  </CoSimulation>"
@@ -232,14 +245,15 @@ def _with_source_files(xml: str, c_files: list[str]) -> str:
     return xml
 
 
-def _build_description(model_identifier: str, c_files: list[str]) -> str:
+def build_description(model_identifier: str, c_files: list[str], include_dirs: tuple[str, ...] = (".",)) -> str:
+    """The FMI 3.0 sources/buildDescription.xml: the C files and include folders (relative to sources/)."""
     files = "".join(f'\n      <SourceFile name="{name}"/>' for name in c_files)
+    folders = "".join(f'\n      <IncludeDirectory name="{name}"/>' for name in include_dirs)
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<fmiBuildDescription fmiVersion="3.0">\n'
         f'  <BuildConfiguration modelIdentifier="{model_identifier}">\n'
-        f'    <SourceFileSet language="C99">{files}\n'
-        '      <IncludeDirectory name="."/>\n'
+        f'    <SourceFileSet language="C99">{files}{folders}\n'
         "    </SourceFileSet>\n"
         '    <Library name="m" external="true" description="C math library"/>\n'
         "  </BuildConfiguration>\n"
@@ -247,7 +261,8 @@ def _build_description(model_identifier: str, c_files: list[str]) -> str:
     )
 
 
-def _zip_atomically(root: Path, target: Path) -> None:
+def zip_atomically(root: Path, target: Path) -> None:
+    """Zip the folder `root` into `target` through a temporary file renamed over it."""
     handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(handle)
     try:
@@ -260,3 +275,6 @@ def _zip_atomically(root: Path, target: Path) -> None:
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+_platform = platform_folder  # the name the tests knew

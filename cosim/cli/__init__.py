@@ -19,7 +19,7 @@ from typing import Any, NoReturn
 import click
 
 from cosim import interrupts
-from cosim.cli import files, plant, repair, simulate
+from cosim.cli import export, files, plant, repair, simulate
 from cosim.cli.common import UsageFailure
 from cosim.errors import EXIT_BAD_INPUT, EXIT_FAILED, CosimError
 
@@ -133,6 +133,7 @@ for _command in (
     files.view,
     files.scenario,
     repair.repair,
+    export.export,
 ):
     cli.add_command(_command)
 

@@ -58,6 +58,12 @@ def linger(viewer: LiveViewer, seconds: float | None) -> None:
 @click.argument("scenario", default="motor", metavar="[SCENARIO]")
 @click.option("--controller", "kind", type=click.Choice(KINDS), help="Controller (default: the scenario's).")
 @click.option("--fmu", type=click.Path(path_type=Path), help="Use this FMU as the plant.")
+@click.option(
+    "--controller-fmu",
+    type=click.Path(path_type=Path),
+    metavar="CTRL.fmu",
+    help="Step this controller FMU (from `cosim export`) instead of the Python controller.",
+)
 @click.option("--input", "input_name", metavar="NAME", help="FMU variable of the motor current [A].")
 @click.option("--output", "output_name", metavar="NAME", help="FMU variable of the measured position [m].")
 @click.option("--velocity", "velocity_name", metavar="NAME", help="FMU velocity output to log [m/s] (optional).")
@@ -100,6 +106,7 @@ def run(
     scenario: str,
     kind: str | None,
     fmu: Path | None,
+    controller_fmu: Path | None,
     input_name: str | None,
     output_name: str | None,
     velocity_name: str | None,
@@ -127,6 +134,7 @@ def run(
       cosim run --fmu axis.fmu --input i_q --output x_load --model axis.toml
       cosim run my.toml --out logs/trial1
       cosim run paper --live --realtime   # watch it at real time
+      cosim run paper --controller-fmu export/paper_offset-free-eompc.fmu
     """
     from cosim.fmu import map_variables
     from cosim.master import run as run_scenario
@@ -148,7 +156,15 @@ def run(
         logs, out_path = log_kinds(s, no_logs, viewer, out_path)
         with progress_bar(f"{s.name} / {kind or s.controller.kind}", progress_enabled(json_out)) as progress:
             result = run_scenario(
-                s, kind=kind, fmu=fmu, logs=logs, out=out_path, progress=progress, realtime=realtime, isolated=True
+                s,
+                kind=kind,
+                fmu=fmu,
+                logs=logs,
+                out=out_path,
+                progress=progress,
+                realtime=realtime,
+                isolated=True,
+                controller_fmu=controller_fmu,
             )
         summary = replace(result.summary, logs={k: None for k in result.summary.logs}) if no_logs else result.summary
         if json_out:
