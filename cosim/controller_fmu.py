@@ -16,6 +16,7 @@ import contextlib
 import ctypes
 import json
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -210,7 +211,7 @@ class ControllerFmu:
         a ctypes object made here; fmpy's wrappers and argtypes cost 0.4-1 us a call) and without
         releasing the GIL (PyDLL: the calls are short and never block)."""
         fmu, v = self._fmu, self.info.fmi_version
-        lib = ctypes.PyDLL(fmu.dll._name)  # the same loaded library, a handle of its own
+        lib = ctypes.PyDLL(os.path.join(self._unzipdir, binary_entry(self.md)))  # the loaded library again
         names = (
             ("SetReal", "SetInteger", "GetReal", "GetInteger")
             if v == 2
@@ -402,20 +403,37 @@ def loop(
     stop: StopRequest,
     pacer: Pacer | None = None,
 ) -> None:
-    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant."""
-    info, noise, a = ctrl.info, run.noise, run.arrays
-    dt, steps = info.dt, noise.size
+    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant.
+    Lean: plain floats and lists, the arrays bound once (the per-sample cost is the plant's)."""
+    info, a = ctrl.info, run.arrays
+    dt, steps = info.dt, run.noise.size
     req = requests(run.moves, steps, dt)
+    noise = run.noise.tolist()
     first = plant.read()
     y0 = first.position + noise[0]
     ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
     step = ctrl.stepper(dt)
     reals, ints = ctrl.reals, ctrl.ints
     no_estimate = info.nd == 0
-    y_ref = np.where(req.index > 0, req.target, y0)
+    y_refs = np.where(req.index > 0, req.target, y0).tolist()
+    indices, targets, motions = req.index.tolist(), req.target.tolist(), req.motion_time.tolist()
+    times, refs, measured, true, acting = (
+        a["t"],
+        a["position_ref"],
+        a["position_measured"],
+        a["position_true"],
+        a["disturbance_acting"],
+    )
+    estimate, horizon, k_star, qps, took, current = (
+        a["disturbance_estimate"],
+        a["horizon"],
+        a["k_star"],
+        a["qps"],
+        a["controller_time_s"],
+        a["current"],
+    )
     every = max(1, steps // 100)
     clock = time.perf_counter
-    indices, targets, motions = req.index.tolist(), req.target.tolist(), req.motion_time.tolist()
     for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
@@ -428,12 +446,18 @@ def loop(
         u = reals[0]
         plant.set_input(u)
         d_hat = math.nan if no_estimate else reals[1]
-        a["t"][k], a["position_ref"][k], a["position_measured"][k], a["position_true"][k] = t, y_ref[k], y, out.position
-        a["disturbance_acting"][k], a["disturbance_estimate"][k] = out.disturbance, d_hat
-        a["horizon"][k], a["k_star"][k], a["qps"][k], a["controller_time_s"][k] = ints[0], ints[1], ints[3], elapsed
-        a["current"][k] = u  # last: a filled `current` marks the sample as done
+        times[k], refs[k], measured[k], true[k], acting[k], estimate[k] = (
+            t,
+            y_refs[k],
+            y,
+            out.position,
+            out.disturbance,
+            d_hat,
+        )
+        horizon[k], k_star[k], qps[k], took[k] = ints[0], ints[1], ints[3], elapsed
+        current[k] = u  # last: a filled `current` marks the sample as done
         if recorders:
-            _record(run, ctrl, recorders, t, y, float(y_ref[k]), out, d_hat, elapsed)
+            _record(run, ctrl, recorders, t, y, y_refs[k], out, d_hat, elapsed)
         plant.step(dt)
         if progress is not None and (k % every == 0 or k == steps - 1):
             progress(k + 1, steps)

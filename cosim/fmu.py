@@ -12,6 +12,7 @@ import contextlib
 import ctypes
 import difflib
 import math
+import os
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -303,33 +304,45 @@ class Plant:
         )
 
     def _prepare_hot_path(self) -> None:
-        fmu, comp = self._fmu, self._fmu.component
+        """The loop's three calls: the library's own functions on preallocated ctypes arguments, without
+        fmpy's wrappers or ctypes argument conversion (they cost 0.4-1.5 us a call) and without
+        releasing the GIL (PyDLL: the calls are short and never block). Each returns the FMI status."""
+        lib = ctypes.PyDLL(os.path.join(self._unzipdir, binary_entry(self.md)))  # the loaded library again
+        comp = ctypes.c_void_p(self._fmu.component)
         n = len(self._out_vrs)
-        vr_out = (ctypes.c_uint * n)(*self._out_vrs)
+        vr_out, count = (ctypes.c_uint * n)(*self._out_vrs), ctypes.c_size_t(n)
         self._values = (ctypes.c_double * n)()
-        vr_in = (ctypes.c_uint * 1)(self._vr_u)
+        vr_in, one = (ctypes.c_uint * 1)(self._vr_u), ctypes.c_size_t(1)
         self._u = (ctypes.c_double * 1)()
         values, u = self._values, self._u
+        t_now, h_now = ctypes.c_double(), ctypes.c_double()
         if self.fmi_version == 2:
-            self._get = lambda: fmu.fmi2GetReal(comp, vr_out, n, values)
-            self._put = lambda: fmu.fmi2SetReal(comp, vr_in, 1, u)
-            self._advance = lambda t, h: fmu.fmi2DoStep(comp, t, h, 1)
+            get, put, do_step, last = lib.fmi2GetReal, lib.fmi2SetReal, lib.fmi2DoStep, ctypes.c_int(1)
+            self._get: Callable[[], int] = lambda: get(comp, vr_out, count, values)
+            self._put: Callable[[], int] = lambda: put(comp, vr_in, one, u)
+
+            def advance(t: float, h: float) -> int:
+                t_now.value, h_now.value = t, h
+                return int(do_step(comp, t_now, h_now, last))
+
             self._names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
         else:
-            self._get = lambda: fmu.fmi3GetFloat64(comp, vr_out, n, values, n)
-            self._put = lambda: fmu.fmi3SetFloat64(comp, vr_in, 1, u, 1)
+            get, put, do_step = lib.fmi3GetFloat64, lib.fmi3SetFloat64, lib.fmi3DoStep
+            self._get = lambda: get(comp, vr_out, count, values, count)
+            self._put = lambda: put(comp, vr_in, one, u, one)
             flags = [ctypes.c_bool() for _ in range(3)]
-            last = ctypes.c_double()
-            refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+            refs = (ctypes.c_bool(True), *(ctypes.byref(f) for f in flags), ctypes.byref(ctypes.c_double()))
             self._step_flags = flags
 
-            def advance(t: float, h: float) -> None:
-                fmu.fmi3DoStep(comp, t, h, True, *refs)
-                if flags[1].value:
+            def advance(t: float, h: float) -> int:
+                t_now.value, h_now.value = t, h
+                status = int(do_step(comp, t_now, h_now, *refs))
+                if status <= 1 and flags[1].value:
                     raise PlantError(f"{self.path.name} asked to terminate the simulation at t = {t + h:g} s")
+                return status
 
-            self._advance = advance
             self._names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep")
+        self._advance = advance
 
     # -- the loop ------------------------------------------------------------------------------------
 
@@ -347,8 +360,16 @@ class Plant:
             last = f": {self.messages[-1]}" if self.messages else ""
             raise PlantError(f"{name} failed at t = {self.time:g} s: {exc}{last}") from None
 
+    def _failed(self, index: int, status: int) -> None:
+        """The PlantError of a hot-path call that returned `status` (worse than a warning)."""
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        last = f": {self.messages[-1]}" if self.messages else ""
+        raise PlantError(f"{self._names[index]} returned {label} at t = {self.time:g} s{last}")
+
     def read(self) -> Outputs:
-        self._call(self._names[0], self._get)
+        status = self._get()
+        if status > 1:
+            self._failed(0, status)
         values = self._values
         position = values[0]
         if not math.isfinite(position):
@@ -358,11 +379,15 @@ class Plant:
 
     def set_input(self, u: float) -> None:
         self._u[0] = u
-        self._call(self._names[1], self._put)
+        status = self._put()
+        if status > 1:
+            self._failed(1, status)
 
     def step(self, h: float) -> None:
         t = self.time
-        self._call(self._names[2], self._advance, t, h)
+        status = self._advance(t, h)
+        if status > 1:
+            self._failed(2, status)
         self.time = t + h
 
     # -- tear-down -----------------------------------------------------------------------------------

@@ -1,0 +1,108 @@
+"""Real-time factor of `cosim run --controller-fmu` against the Python controller's loop, no logs.
+
+    python benchmarks/bench_controller_fmu.py                 # paper, offset-free EOMPC, 5 repeats
+    python benchmarks/bench_controller_fmu.py motor --repeats 9 --duration 25
+
+Exports the scenario's controller and builds its FMI 2.0 and 3.0 FMUs (timed), then runs the same
+scenario, interleaved, with the Python controller and with each controller FMU: the real-time factor
+is simulated seconds per wall second of the stepping loop, as the run summary reports it (median,
+min, max over the repeats). Then where the time of one sample goes with the controller FMU: the
+plant FMU's calls (read, set the current, doStep) replayed alone with the run's currents, the
+controller FMU's calls (the summary's controller time), and the rest of the loop. The aim of the
+issue is a real-time factor >= 2000 (5 us a sample at dt = 0.01 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from cosim.export.generate import export_c
+
+from cosim import fmu as fmu_mod
+from cosim import master, scenario
+from cosim.export.fmu import build_controller_fmu
+
+
+def build(s: scenario.Scenario, kind: str, out: Path) -> dict[int, Path]:
+    start = time.perf_counter()
+    exported = export_c(s, kind, out / "c")
+    print(f"export_c: {time.perf_counter() - start:.2f} s ({exported.memory_bytes} bytes of static memory)")
+    fmus = {}
+    for version in (2, 3):
+        start = time.perf_counter()
+        fmus[version] = build_controller_fmu(exported, version, out / f"controller_fmi{version}.fmu")
+        print(f"controller FMU, FMI {version}.0: built in {time.perf_counter() - start:.2f} s")
+    return fmus
+
+
+def report(label: str, values: list[float]) -> None:
+    print(
+        f"{label:28s} real-time factor median {statistics.median(values):7.0f}  min {min(values):7.0f}"
+        f"  max {max(values):7.0f}  (n = {len(values)})"
+    )
+
+
+def plant_alone(s: scenario.Scenario, result: master.RunResult) -> tuple[float, float, float]:
+    """Median wall time [s] of the plant FMU's read, set-input and doStep per sample, driven by the
+    currents of `result` (the same trajectory, without any controller)."""
+    prepared = master.prepare(s, logs=[])
+    path, mapping, parameters = prepared.plant
+    clock = time.perf_counter
+    reads, sets, steps = [], [], []
+    with fmu_mod.Plant(path, mapping, parameters) as plant:
+        for u in result.arrays["current"].tolist():
+            a = clock()
+            plant.read()
+            b = clock()
+            plant.set_input(u)
+            c = clock()
+            plant.step(prepared.controller.dt)
+            d = clock()
+            reads.append(b - a)
+            sets.append(c - b)
+            steps.append(d - c)
+    return statistics.median(reads), statistics.median(sets), statistics.median(steps)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scenario", nargs="?", default="paper")
+    parser.add_argument("--controller", default="offset-free-eompc", choices=("offset-free-eompc", "eompc"))
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds a run (default 10)")
+    args = parser.parse_args()
+    s = scenario.load(args.scenario, [f"duration={args.duration}"])
+    with tempfile.TemporaryDirectory(prefix="bench-controller-fmu-") as work:
+        fmus = build(s, args.controller, Path(work))
+        python: list[float] = []
+        exported: dict[int, list[float]] = {2: [], 3: []}
+        last = None
+        for _ in range(args.repeats):
+            python.append(master.run(s, kind=args.controller, logs=[]).summary.real_time_factor)
+            for version, path in fmus.items():
+                last = master.run(s, controller_fmu=path, logs=[])
+                exported[version].append(last.summary.real_time_factor)
+        print(f"{args.scenario} / {args.controller}, {s.duration:g} s simulated a run, no logs:")
+        report("Python controller", python)
+        for version, values in exported.items():
+            report(f"controller FMU (FMI {version}.0)", values)
+        assert last is not None
+        summary = last.summary
+        per_sample = summary.wall_time_s / summary.steps
+        read, put, step = plant_alone(s, last)
+        controller = summary.controller_time_s.median
+        rest = per_sample - read - put - step - controller
+        print(f"one sample with the controller FMU (FMI 3.0, last run): {per_sample * 1e6:.1f} us")
+        print(f"  plant FMU: read {read * 1e6:.2f} us, set {put * 1e6:.2f} us, doStep {step * 1e6:.2f} us")
+        print(f"  controller FMU (set, doStep, get): median {controller * 1e6:.2f} us")
+        print(f"  rest of the loop (arrays, reference, timing): {rest * 1e6:.2f} us")
+        best = s.controller.model.dt / (read + put + step + controller)
+        print(f"  real-time factor with no loop overhead at all: {best:.0f} (the aim: 2000)")
+
+
+if __name__ == "__main__":
+    main()
