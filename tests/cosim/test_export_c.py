@@ -1,0 +1,199 @@
+"""The exported C step (`cosim export`) against the Python controller it was generated from.
+
+Every test replays the same inputs through both (the C step through the ctypes test binding): the
+measured positions, set points and K* of closed-loop runs on the real plant FMUs, and synthetic
+sequences that drive the controller into each fallback. Both must give the same N, K* and status at
+every sample and currents within 1e-9 A.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import controller as ctl
+from cosim import master
+from cosim import scenario as sc
+from cosim.export.binding import CStep
+from cosim.export.generate import CExport, ExportError, export_c
+
+CURRENT_TOL = 1e-9  # A
+KINDS = ("offset-free-eompc", "eompc")
+_EXPORTS: dict[tuple[str, str], CExport] = {}
+
+
+@pytest.fixture(scope="module")
+def export_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("exports")
+
+
+def exported(name: str, kind: str, root: Path) -> CExport:
+    key = (name, kind)
+    if key not in _EXPORTS or not _EXPORTS[key].dir.is_dir():
+        _EXPORTS[key] = export_c(sc.load(name), kind, root / f"{name}-{kind}")
+    return _EXPORTS[key]
+
+
+def replay(scenario: sc.Scenario, kind: str, step: CStep, y: np.ndarray, y_ref: np.ndarray, k_star: np.ndarray) -> dict:
+    """Both steps on the same inputs; returns the largest current difference and the statuses seen."""
+    py = master.build_controller(scenario, kind)
+    py.reset(y[:1])
+    assert step.reset(y[:1]) == 0
+    worst, statuses, mismatches = 0.0, set(), []
+    for k in range(y.size):
+        p = py.step(y[k : k + 1], ctl.Reference(y_ref[k : k + 1], int(k_star[k])))
+        c = step.step(y[k : k + 1], y_ref[k : k + 1], int(k_star[k]))
+        worst = max(worst, float(np.abs(p.u - c.u).max()))
+        statuses.add(p.status)
+        if (p.n, p.k_star, p.status) != (c.n, c.k_star, step.status_text(c.status)):
+            mismatches.append((k, p.n, c.n, p.status, step.status_text(c.status)))
+        d_hat = float(p.d_hat[0]) if p.d_hat.size else 0.0
+        assert c.d_hat.size == p.d_hat.size and (not c.d_hat.size or abs(c.d_hat[0] - d_hat) < 1e-9)
+        assert np.allclose(c.x_hat, p.x_hat, rtol=0.0, atol=1e-12) and abs(c.u_ref[0] - p.u_ref[0]) < CURRENT_TOL
+    assert not mismatches, f"N/K*/status differ at {len(mismatches)} samples, first {mismatches[:3]}"
+    return {"worst": worst, "statuses": statuses}
+
+
+def closed_loop(scenario: sc.Scenario, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    a = master.run(scenario, kind=kind, logs=[]).arrays
+    return a["position_measured"], a["position_ref"], a["k_star"].astype(int)
+
+
+@pytest.mark.parametrize("name", ["paper", "motor", "flexible"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_c_step_equals_python_over_closed_loop_runs(name: str, kind: str, export_dir: Path) -> None:
+    """The nominal run, and a motion time below the limit (time-optimal, the current bound active)."""
+    export = exported(name, kind, export_dir)
+    with CStep(export) as step:
+        for overrides in ([], ["moves.0.motion_time=0.2"]):
+            scenario = sc.load(name, overrides=overrides)
+            seen = replay(scenario, kind, step, *closed_loop(scenario, kind))
+            assert seen["worst"] <= CURRENT_TOL
+            assert "optimal" in seen["statuses"]
+            if overrides:
+                assert "time-optimal" in seen["statuses"]
+
+
+SYNTHETIC = {  # name: (measured positions, set points), K* = 0 throughout
+    "moving fast at the bound": (0.2 + 0.3 * 0.01 * np.arange(40), np.full(40, 0.25)),
+    "set point outside the bounds": (np.full(30, 0.2), np.full(30, 0.3)),
+    "a jump of the measurement": (np.r_[np.zeros(5), np.full(25, 0.05)], np.zeros(30)),
+}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_c_step_equals_python_in_every_fallback(kind: str, export_dir: Path) -> None:
+    scenario = sc.load("paper")
+    statuses: set[str] = set()
+    with CStep(exported("paper", kind, export_dir)) as step:
+        for y, y_ref in SYNTHETIC.values():
+            seen = replay(scenario, kind, step, y, y_ref, np.zeros(y.size, dtype=int))
+            assert seen["worst"] <= CURRENT_TOL
+            statuses |= seen["statuses"]
+    expected = {"optimal", "time-optimal", "fallback: set point outside the output bounds, clipped to them"}
+    expected.add("fallback: bounds cannot be met, least-overshoot plan at N_max")
+    if kind == "offset-free-eompc":  # the disturbance estimate moves u_ref out of the bounds
+        expected |= {
+            "fallback: target outside bounds, least-violation plan",
+            "fallback: no feasible N <= N_max, least-violation plan",
+        }
+    assert expected <= statuses
+
+
+def test_plan_diagnostics_equal_python(export_dir: Path) -> None:
+    """u_plan and y_plan of every sample within 1e-9 (the least-overshoot plan's tail, which only
+    breaks ties after the peak, within 1e-6 m: that QP is weighted 1e-6 there)."""
+    scenario = sc.load("motor")
+    y, y_ref, k_star = closed_loop(scenario, "offset-free-eompc")
+    runs = [(y, y_ref, k_star), (*SYNTHETIC["moving fast at the bound"], np.zeros(40, dtype=int))]
+    with CStep(exported("motor", "offset-free-eompc", export_dir)) as step:
+        for ys, refs, ks in runs:
+            py = master.build_controller(scenario, "offset-free-eompc")
+            py.reset(ys[:1])
+            step.reset(ys[:1])
+            for k in range(ys.size):
+                p = py.step(ys[k : k + 1], ctl.Reference(refs[k : k + 1], int(ks[k])))
+                step.step(ys[k : k + 1], refs[k : k + 1], int(ks[k]))
+                u_plan, y_plan = step.plan()
+                tol = 1e-6 if "overshoot" in p.status else 1e-9
+                assert np.abs(u_plan - p.u_plan).max() <= tol and np.abs(y_plan - p.y_plan).max() <= tol
+
+
+@pytest.mark.parametrize(
+    ("y", "y_ref", "k_star"), [(math.nan, 0.2, 0), (0.0, math.inf, 0), (-math.inf, 0.0, 3), (0.0, 0.2, -1)]
+)
+def test_bad_input_is_an_error_status_and_changes_nothing(
+    y: float, y_ref: float, k_star: int, export_dir: Path
+) -> None:
+    scenario = sc.load("paper")
+    export = exported("paper", "offset-free-eompc", export_dir)
+    with CStep(export) as step, CStep(export) as clean:
+        for s in (step, clean):
+            s.reset([0.0])
+            s.step([0.0], [0.2], 60)
+        assert step.step([y], [y_ref], k_star).status == -1  # EOMPC_ERROR_INPUT
+        assert step.reset([math.nan]) == -1
+        for k in range(20):
+            a, b = step.step([1e-4 * k], [0.2], 59 - k), clean.step([1e-4 * k], [0.2], 59 - k)
+            assert (a.u[0], a.n, a.status) == (b.u[0], b.n, b.status)
+    del scenario
+
+
+def test_memory_reported_is_what_create_allocates(export_dir: Path) -> None:
+    """eompc_memory_bytes() against glibc's count of the bytes eompc_create allocated (mallinfo2),
+    within 3 % (DAQP allocates a few of its buffers only when needed)."""
+    libc = ctypes.CDLL(None)
+    if not hasattr(libc, "mallinfo2"):
+        pytest.skip("no mallinfo2 (not glibc >= 2.33)")
+
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [
+            (name, ctypes.c_size_t)
+            for name in [
+                "arena",
+                "ordblks",
+                "smblks",
+                "hblks",
+                "hblkhd",
+                "usmblks",
+                "fsmblks",
+                "uordblks",
+                "fordblks",
+                "keepcost",
+            ]
+        ]
+
+    libc.mallinfo2.restype = MallInfo2
+    export = exported("flexible", "offset-free-eompc", export_dir)
+    step = CStep(export)
+    lib = step._lib
+    before = libc.mallinfo2()
+    ctrl = lib.eompc_create()
+    after = libc.mallinfo2()
+    lib.eompc_destroy(ctrl)
+    allocated = (after.uordblks + after.hblkhd) - (before.uordblks + before.hblkhd)
+    assert export.memory_bytes == step.memory_bytes > 1_000_000
+    assert 0.97 <= allocated / export.memory_bytes <= 1.05, (allocated, export.memory_bytes)  # 0.995 measured
+    step.close()
+
+
+def test_tables_hold_the_exact_bits(export_dir: Path) -> None:
+    export = exported("motor", "offset-free-eompc", export_dir)
+    text = (export.dir / "eompc_data.c").read_text()
+    body = re.search(r"eompc_estimate\[\d+\] = \{([^}]*)\}", text)
+    assert body is not None
+    values = np.array([float.fromhex(v.strip()) for v in body.group(1).split(",")])
+    ctrl = master.build_controller(sc.load("motor"), "offset-free-eompc")
+    assert np.array_equal(values, ctrl._estimate.ravel())
+
+
+def test_offset_free_mpc_is_not_exported(tmp_path: Path) -> None:
+    with pytest.raises(
+        ExportError, match="expected one of offset-free-eompc, eompc to export but found 'offset-free-mpc'"
+    ):
+        export_c(sc.load("paper"), "offset-free-mpc", tmp_path)
