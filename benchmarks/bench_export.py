@@ -6,7 +6,10 @@ Python controller records the measured position, the set point and K* of every s
   with perf_counter;
 - the exported C step (``cosim export``, compiled -O2 with benchmarks/c/bench_step.c) replays them
   `--c-repeat` times, each step timed with CLOCK_MONOTONIC inside the C driver;
-and prints median, p99 and max (microseconds) of both, with the largest current difference.
+and prints median, p99 and max (microseconds) of both, with the largest current difference. The C
+driver runs at real-time priority (``chrt --fifo 50``) when it may, as on a drive; on a shared
+machine single steps are still preempted now and then (a 5-100 us max from run to run), so it also
+prints the largest per-sample minimum over the replays: the worst step's own cost.
 
     python benchmarks/bench_export.py [--scenario paper --scenario motor] [--repeat 3] [--c-repeat 40]
 """
@@ -69,12 +72,23 @@ def c_times(
     subprocess.run(command, check=True)
     inputs = work / f"inputs-{scenario.name}-{kind}.bin"
     np.concatenate([[float(len(rows))], rows.ravel()]).astype(np.float64).tofile(inputs)
-    done = subprocess.run([str(binary), str(inputs), str(repeat)], check=True, capture_output=True, text=True)
+    done = subprocess.run(
+        [*_realtime(), str(binary), str(inputs), str(repeat)], check=True, capture_output=True, text=True
+    )
     values = np.loadtxt(done.stdout.splitlines())
     print(
         f"  C step memory: {export.memory_bytes / 1e6:.2f} MB at eompc_create, tables {export.table_bytes / 1e6:.2f} MB"
     )
     return values[:, 0] * 1e-9, values[:, 1]
+
+
+def _realtime() -> list[str]:
+    """``chrt --fifo 50`` when this process may use it, else nothing."""
+    try:
+        subprocess.run(["chrt", "--fifo", "50", "true"], check=True, capture_output=True)
+    except (OSError, subprocess.CalledProcessError):
+        return []
+    return ["chrt", "--fifo", "50"]
 
 
 def main() -> None:
@@ -83,11 +97,12 @@ def main() -> None:
     parser.add_argument("--kind", action="append", help="controller kind (default: offset-free-eompc, eompc)")
     parser.add_argument("--repeat", type=int, default=3, help="Python replays of the run")
     parser.add_argument("--c-repeat", type=int, default=40, help="C replays of the run")
+    parser.add_argument("--set", action="append", default=[], help="scenario override, e.g. moves.0.motion_time=0.2")
     args = parser.parse_args()
     print(f"python {sys.version.split()[0]}, {time.strftime('%Y-%m-%d %H:%M')}")
     with tempfile.TemporaryDirectory(prefix="bench-export-") as tmp:
         for name in args.scenario or ["paper", "motor"]:
-            scenario = sc.load(name)
+            scenario = sc.load(name, overrides=args.set)
             for kind in args.kind or ["offset-free-eompc", "eompc"]:
                 rows = recorded(scenario, kind)
                 print(f"{name} / {kind}: {len(rows)} samples")
@@ -95,6 +110,9 @@ def main() -> None:
                 c_t, c_u = c_times(scenario, kind, rows, args.c_repeat, Path(tmp))
                 print(stats(f"Python step (x{args.repeat})", py_t))
                 print(stats(f"C step (x{args.c_repeat})", c_t))
+                own = c_t.reshape(args.c_repeat, len(rows)).min(axis=0)
+                print(f"  C step, worst sample's own cost (min over the replays): {own.max() * 1e6:.2f} us")
+                print(f"  C driver priority: {' '.join(_realtime()) or 'normal (chrt not permitted)'}")
                 du = np.abs(np.resize(py_u, c_u.size) - c_u).max()
                 print(f"  speed-up (median) {np.median(py_t) / np.median(c_t):.1f}x, max |u_C - u_Python| {du:.2e} A")
 

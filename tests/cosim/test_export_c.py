@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import math
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -197,3 +198,66 @@ def test_offset_free_mpc_is_not_exported(tmp_path: Path) -> None:
         ExportError, match="expected one of offset-free-eompc, eompc to export but found 'offset-free-mpc'"
     ):
         export_c(sc.load("paper"), "offset-free-mpc", tmp_path)
+
+
+ALLOCATION_DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "eompc.h"
+/* every malloc/calloc/realloc of the process is counted (ld --wrap) */
+static long calls = 0;
+void *__real_malloc(size_t), *__real_calloc(size_t, size_t), *__real_realloc(void *, size_t);
+void *__wrap_malloc(size_t n) { ++calls; return __real_malloc(n); }
+void *__wrap_calloc(size_t k, size_t n) { ++calls; return __real_calloc(k, n); }
+void *__wrap_realloc(void *p, size_t n) { ++calls; return __real_realloc(p, n); }
+int main(int argc, char **argv) {
+    FILE *in = fopen(argv[1], "rb");
+    double count, row[3];
+    long k, created;
+    eompc_output out;
+    eompc_controller *c;
+    int statuses = 0;
+    if (in == NULL || fread(&count, sizeof(double), 1, in) != 1) return 2;
+    c = eompc_create();
+    if (c == NULL) return 1;
+    created = calls;
+    for (k = 0; k < (long)count; ++k) {
+        if (fread(row, sizeof(double), 3, in) != 3) return 2;
+        if (k == 0) eompc_reset(c, row);
+        statuses |= 1 << eompc_step(c, &row[0], &row[1], (int)row[2], &out);
+    }
+    printf("%ld %ld %d\n", created, calls - created, statuses);
+    eompc_destroy(c);
+    return 0;
+}
+"""
+
+
+def test_no_allocation_after_create(export_dir: Path, tmp_path: Path) -> None:
+    """Linked with ld's --wrap, a driver counts every allocation: none in thousands of steps that go
+    through the fast path, the DAQP probes and every fallback."""
+    from cosim.export.binding import CFLAGS, _daqp_objects
+    from models.build import find_compiler
+
+    export = exported("paper", "offset-free-eompc", export_dir)
+    driver = tmp_path / "driver.c"
+    driver.write_text(ALLOCATION_DRIVER)
+    binary = tmp_path / "driver"
+    wrap = "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc"
+    command = [*find_compiler(), *CFLAGS, wrap, "-o", str(binary), str(driver)]
+    command += [f"-I{export.dir / d}" for d in export.include_dirs]
+    command += [str(export.dir / s) for s in export.sources if s.parts[0] != "daqp"]
+    command += [str(o) for o in _daqp_objects(export, find_compiler(), CFLAGS)] + ["-lm"]
+    subprocess.run(command, check=True)
+    scenario = sc.load("paper", overrides=["moves.0.motion_time=0.2"])
+    y, y_ref, k_star = closed_loop(scenario, "offset-free-eompc")
+    rows = [np.column_stack([y, y_ref, k_star])]
+    rows += [np.column_stack([ys, refs, np.zeros(ys.size)]) for ys, refs in SYNTHETIC.values()]
+    table = np.vstack(rows * 10)
+    inputs = tmp_path / "inputs.bin"
+    np.concatenate([[float(len(table))], table.ravel()]).astype(np.float64).tofile(inputs)
+    done = subprocess.run([str(binary), str(inputs)], check=True, capture_output=True, text=True)
+    at_create, after, statuses = (int(v) for v in done.stdout.split())
+    assert at_create > 100 and after == 0
+    assert statuses & 0b111111 == 0b111111  # optimal, time-optimal, clipped, target, infeasible, overshoot seen
+    assert len(table) > 3000
