@@ -20,11 +20,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.export.generate import export_c
-
 from cosim import fmu as fmu_mod
 from cosim import master, scenario
 from cosim.export.fmu import build_controller_fmu
+from cosim.export.generate import export_c
 
 
 def build(s: scenario.Scenario, kind: str, out: Path) -> dict[int, Path]:

@@ -20,7 +20,7 @@ import shutil
 import subprocess
 import tempfile
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from models import codegen
@@ -41,6 +41,8 @@ SHARED_GLUE_DIR = _SHARED
 FMI_HEADERS_DIR = _HEADERS
 """The FMI 2.0 and 3.0 headers, one folder each: ``fmi2/``, ``fmi3/``."""
 _CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")
+CFLAGS = _CFLAGS
+"""The C compiler flags of every FMU build."""
 _COMPILERS = ("cc", "gcc", "clang")
 
 
@@ -208,15 +210,18 @@ def compile_library(
     library: Path,
     what: str,
     include_dirs: tuple[str, ...] = (".",),
+    objects: Sequence[Path] = (),
 ) -> None:
-    """Compile `c_files` (relative to `sources`) into the shared `library`; BuildError (one line,
-    the compiler's first errors) when they do not compile. `include_dirs` are relative to `sources`."""
+    """Compile `c_files` (relative to `sources`) and link `objects` (compiled already) into the shared
+    `library`; BuildError (one line, the compiler's first errors) when they do not compile.
+    `include_dirs` are relative to `sources`."""
     command = [
         *compiler,
         *_CFLAGS,
         "-shared",
         *(flag for d in include_dirs for flag in ("-I", str(sources / d))),
         *(str(sources / f) for f in c_files),
+        *(str(o) for o in objects),
         "-o",
         str(library),
         "-lm",

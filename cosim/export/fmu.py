@@ -32,11 +32,15 @@ import tempfile
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
+from cosim.export.binding import CFLAGS, _daqp_objects
 from models import build
 from models.errors import BuildError
+
+if TYPE_CHECKING:
+    from cosim.export.generate import CExport
 
 MODEL_IDENTIFIER = "eompc_controller"
 GLUE_DIR = Path(__file__).resolve().parent / "c" / "fmu"
@@ -47,39 +51,6 @@ PLAN_CURRENT_VR0 = 100_000  # FMI 2.0: plan_current[i] has value reference PLAN_
 PLAN_POSITION_VR0 = 200_000
 RESOURCE = "resources/controller.json"
 """The archive member that tells `cosim run --controller-fmu` the kind, scenario and sizes."""
-
-
-class CExportLike(Protocol):
-    """What the build reads of a `cosim.export.generate.CExport`."""
-
-    @property
-    def dir(self) -> Path: ...
-    @property
-    def sources(self) -> list[Path]: ...
-    @property
-    def include_dirs(self) -> list[Path]: ...
-    @property
-    def kind(self) -> str: ...
-    @property
-    def dt(self) -> float: ...
-    @property
-    def n_max(self) -> int: ...
-    @property
-    def n_min(self) -> int: ...
-    @property
-    def n(self) -> int: ...
-    @property
-    def nd(self) -> int: ...
-    @property
-    def m(self) -> int: ...
-    @property
-    def p(self) -> int: ...
-    @property
-    def table_bytes(self) -> int: ...
-    @property
-    def memory_bytes(self) -> int: ...
-    @property
-    def scenario(self) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -150,7 +121,7 @@ def plan_variables(n_max: int, fmi_version: int) -> list[Variable]:
     return currents + positions
 
 
-def build_controller_fmu(export: CExportLike, fmi_version: int, target: Path) -> Path:
+def build_controller_fmu(export: CExport, fmi_version: int, target: Path) -> Path:
     """Compile `export` into the FMI `fmi_version` co-simulation FMU `target`; return its path.
 
     Raises BuildError (one line) when the controller is not SISO, there is no C compiler or the
@@ -170,7 +141,9 @@ def build_controller_fmu(export: CExportLike, fmi_version: int, target: Path) ->
         library = root / "binaries" / platform_dir / f"{MODEL_IDENTIFIER}{suffix}"
         library.parent.mkdir(parents=True)
         what = f"the {export.kind} controller FMU (FMI {fmi_version}.0)"
-        build.compile_library(compiler, sources, c_files, library, what, include_dirs)
+        own = [f for f in c_files if not f.startswith("daqp/")]
+        daqp = _daqp_objects(export, compiler, CFLAGS)  # the same for every export: compiled once, cached
+        build.compile_library(compiler, sources, own, library, what, include_dirs, objects=daqp)
         variables = scalar_variables(export.n_min, export.n_max, export.dt) + plan_variables(export.n_max, fmi_version)
         description = model_description(export, fmi_version, token, variables)
         if fmi_version == 2:
@@ -186,7 +159,7 @@ def build_controller_fmu(export: CExportLike, fmi_version: int, target: Path) ->
     return target
 
 
-def _check(export: CExportLike, fmi_version: int) -> None:
+def _check(export: CExport, fmi_version: int) -> None:
     if fmi_version not in build.FMI_VERSIONS:
         raise ValueError(f"fmi_version: expected one of {build.FMI_VERSIONS} but found {fmi_version!r}")
     if export.m != 1 or export.p != 1:
@@ -196,7 +169,7 @@ def _check(export: CExportLike, fmi_version: int) -> None:
         )
 
 
-def _stage_sources(export: CExportLike, fmi_version: int, dest: Path) -> tuple[list[str], tuple[str, ...]]:
+def _stage_sources(export: CExport, fmi_version: int, dest: Path) -> tuple[list[str], tuple[str, ...]]:
     """Copy the export (its layout kept), the glue and the FMI headers into `dest`; return the C files
     and include folders, relative to `dest`."""
     dest.mkdir(parents=True)
@@ -235,7 +208,7 @@ def _config_header(token: str, fmi_version: int) -> str:
     )
 
 
-def _resource(export: CExportLike) -> dict[str, object]:
+def _resource(export: CExport) -> dict[str, object]:
     return {
         "kind": export.kind,
         "scenario": export.scenario,
@@ -254,7 +227,7 @@ def _resource(export: CExportLike) -> dict[str, object]:
 _UNITS = {"s": 's="1"', "m": 'm="1"', "A": 'A="1"'}
 
 
-def model_description(export: CExportLike, fmi_version: int, token: str, variables: list[Variable]) -> str:
+def model_description(export: CExport, fmi_version: int, token: str, variables: list[Variable]) -> str:
     """The modelDescription.xml of the controller FMU (FMI 2.0 without its SourceFiles, which the
     build inserts)."""
     about = quoteattr(

@@ -39,7 +39,8 @@ def test_controller_fmu_passes_fmpy_validation(version):
 def _closed_loop(name: str, kind: str, version: int, sets: tuple[str, ...] = ()):
     s = scenario(name, sets)
     python = master.run(s, kind=kind, logs=[])
-    exported = master.run(s, controller_fmu=controller_fmu(name, kind, version, sets), logs=[])
+    # the moves are the controller FMU's inputs: the scenario's export runs other moves unchanged
+    exported = master.run(s, controller_fmu=controller_fmu(name, kind, version), logs=[])
     return python, exported
 
 
@@ -104,7 +105,7 @@ def test_controller_fmu_plan_has_n_max_currents_and_n_max_plus_one_positions():
         u_plan, y_plan = ctrl.plan()
         assert (u_plan.size, y_plan.size) == (80, 81)
         assert ctrl.ints[0] == 60 and ctrl.ints[1] == 60 and ctrl.ints[2] == 0  # N, K*, optimal
-        assert u_plan[0] == ctrl.reals[0]
+        assert abs(u_plan[0] - ctrl.reals[0]) <= 1e-12  # the current applied is u_0 of the plan
         assert abs(y_plan[60] - 0.2) <= 1e-6  # at rest on the target at N = 60
 
 

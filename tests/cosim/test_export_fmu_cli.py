@@ -85,8 +85,9 @@ def test_run_with_a_controller_fmu_says_which_fmu_ran(runner):
     summary = json.loads(result.stdout)
     assert summary["controller_fmu"] == str(fmu)
     assert summary["controller"] == "offset-free-eompc" and summary["steps"] == 250 and summary["status"] == "ok"
-    table = invoke(runner, "run", "paper", "--controller-fmu", str(fmu), "--no-logs")
-    assert table.exit_code == 0 and "controller FMU" in table.stdout and fmu.name[:20] in table.stdout
+    table = CliRunner(env={"COLUMNS": "250"}).invoke(cli, ["run", "paper", "--controller-fmu", str(fmu), "--no-logs"])
+    assert table.exit_code == 0, table.output
+    assert re.search(rf"│ controller FMU +│ +{re.escape(str(fmu))} │", table.stdout), table.stdout
 
 
 def test_run_with_a_plant_fmu_as_controller_fmu_is_a_one_line_error(runner):

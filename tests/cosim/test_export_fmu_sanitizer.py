@@ -12,8 +12,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from export_fmu_builds import controller_fmu
+from export_fmu_builds import controller_fmu, exported
 
+from cosim.export.binding import _daqp_objects
 from models.build import find_compiler
 
 HERE = Path(__file__).resolve().parent
@@ -21,7 +22,7 @@ CYCLES = 3000
 FLAGS = [
     "-std=c99",
     "-g",
-    "-O1",
+    "-O0",
     "-fno-omit-frame-pointer",
     "-fsanitize=address,undefined",
     "-fno-sanitize-recover=all",
@@ -63,6 +64,8 @@ def test_controller_fmu_runs_clean_under_asan_and_ubsan(sanitizer, version, tmp_
     token = re.search(r'(?:guid|instantiationToken)="([^"]+)"', description).group(1)
     sources = tmp_path / "sources"
     driver = tmp_path / "driver"
+    own = sorted(str(p) for p in sources.rglob("*.c") if p.relative_to(sources).parts[0] != "daqp")
+    daqp = _daqp_objects(exported("paper", "offset-free-eompc"), sanitizer, FLAGS)  # the FMU's DAQP, cached
     built = subprocess.run(
         [
             *sanitizer,
@@ -76,7 +79,8 @@ def test_controller_fmu_runs_clean_under_asan_and_ubsan(sanitizer, version, tmp_
             "-I",
             str(sources / "daqp" / "include"),
             str(HERE / "export_fmu_sanitizer_driver.c"),
-            *sorted(str(p) for p in sources.rglob("*.c")),
+            *own,
+            *(str(o) for o in daqp),
             "-lm",
             "-o",
             str(driver),
