@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from cosim import interrupts, master
+from cosim.controller_fmu import ControllerInfo
 from cosim.errors import FailureError
 from cosim.summary import summarize
 
@@ -216,6 +217,8 @@ def _crashed(prepared: master.Prepared, status: int, wall: float, stops: list[in
     done = master._samples_done(prepared.arrays)
     when = f"after the sample at t = {(done - 1) * prepared.controller.dt:g} s" if done else "before its first sample"
     fmu = Path(prepared.plant[0]).name
+    if isinstance(prepared.controller, ControllerInfo):  # a controller FMU ran in the child too
+        fmu = f"{fmu} or {prepared.controller.path.name}"
     stopped = None
     if os.WIFSIGNALED(status):
         signum = os.WTERMSIG(status)

@@ -52,7 +52,6 @@ def export(
       cosim export paper
       cosim export motor --controller eompc --out build/motor-eompc
       cosim export paper --no-fmu
-      cosim run paper --controller-fmu export/paper_offset-free-eompc/paper_offset-free-eompc.fmu
     """
     from cosim.export.fmu import build_controller_fmu
     from cosim.export.generate import export_c
