@@ -1,0 +1,305 @@
+"""The exported system (cosim.export.ssp) and its run in libcosim (cosim.export.libcosim_run).
+
+The SSD is checked against the normative SSP 1.0 schema that fmpy ships, and for the elements
+libcosim reads. The pair runs in libcosim (libcosimpy) with the plant FMU and a controller FMU: the
+project's Python controller built as a pythonfmu FMU with the controller FMU's interface and timing
+contract (ssp_controller.py). libcosim's fixed-step algorithm is Jacobi, so the plant receives u_k
+one sample late; its positions are compared, per sample, with `cosim run`'s loop (the master, the
+real plant FMU, the real controller) whose controller's current is applied one sample late, and the
+zero-delay `cosim run` is shown to differ. Measurement noise is off (noise.std = 0): the system has none.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+import models
+from cosim import master
+from cosim import scenario as sc
+from cosim.export import ssp as ssp_mod
+from cosim.export.libcosim_run import LibcosimMissing, LibcosimRun, run_ssp
+from cosim.export.ssp import NS, SspError, move_events, write_ssp
+
+HERE = Path(__file__).parent
+POSITION_TOL = 1e-9  # m
+CURRENT_TOL = 1e-9  # A
+NOISELESS = ("noise.std=0",)
+
+
+def _libcosimpy() -> None:
+    pytest.importorskip("libcosimpy", reason="libcosimpy is not installed (pip install libcosimpy==0.0.6)")
+
+
+def build_python_controller(out: Path, scenario: str, overrides: tuple[str, ...], kind: str | None = None) -> Path:
+    """ssp_controller.py with its controller.json, built by pythonfmu (offline) into out/."""
+    out.mkdir(parents=True, exist_ok=True)
+    config = out / "controller.json"
+    config.write_text(json.dumps({"scenario": scenario, "overrides": list(overrides), "kind": kind}))
+    cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(HERE / "ssp_controller.py"), str(config)]
+    subprocess.run([*cmd, "-d", str(out)], check=True, capture_output=True, text=True)
+    return out / "PythonController.fmu"
+
+
+@pytest.fixture(scope="module")
+def plant_fmu() -> Path:
+    return models.ensure_fmu("linear_motor", 2)
+
+
+@pytest.fixture(scope="module")
+def paper_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return build_python_controller(tmp_path_factory.mktemp("paper"), "paper", NOISELESS)
+
+
+def _ssd(path: Path) -> Any:
+    from lxml import etree
+
+    return etree.fromstring(zipfile.ZipFile(path).read(ssp_mod.SSD_ENTRY))
+
+
+@pytest.fixture(scope="module")
+def paper_ssp(plant_fmu: Path, paper_controller: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    scenario = sc.load("paper", list(NOISELESS))
+    return write_ssp(plant_fmu, paper_controller, scenario, tmp_path_factory.mktemp("ssp") / "paper.ssp")
+
+
+# --- the archive and its SSD -------------------------------------------------------------------
+
+
+def test_the_ssd_validates_against_the_ssp_1_0_schema(paper_ssp: Path) -> None:
+    from fmpy.ssp import ssd as fmpy_ssd
+    from lxml import etree
+
+    schema = etree.XMLSchema(file=str(Path(fmpy_ssd.__file__).parent / "schema" / "SystemStructureDescription.xsd"))
+    assert schema.validate(_ssd(paper_ssp)), [str(e) for e in schema.error_log]
+
+
+def test_the_archive_holds_the_ssd_both_fmus_and_the_moves(paper_ssp: Path) -> None:
+    names = set(zipfile.ZipFile(paper_ssp).namelist())
+    assert names == {ssp_mod.SSD_ENTRY, ssp_mod.PLANT_ENTRY, ssp_mod.CONTROLLER_ENTRY, ssp_mod.MOVES_ENTRY}
+
+
+def test_the_ssd_has_what_libcosim_reads(paper_ssp: Path) -> None:
+    root = _ssd(paper_ssp)
+    experiment = root.find("ssd:DefaultExperiment", NS)
+    assert (float(experiment.get("startTime")), float(experiment.get("stopTime"))) == (0.0, 2.5)
+    fixed = experiment.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    assert float(fixed.get("baseStepSize")) == 0.01
+    components = {c.get("name"): c for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)}
+    assert {name: c.get("source") for name, c in components.items()} == {
+        "plant": "resources/plant.fmu",
+        "controller": "resources/controller.fmu",
+    }
+    for c in components.values():
+        assert float(c.find("ssd:Annotations/ssc:Annotation/osp:StepSizeHint", NS).get("value")) == 0.01
+    connections = {
+        (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+        for c in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS)
+    }
+    assert connections == {
+        ("plant", "position", "controller", "position_measured"),
+        ("controller", "current", "plant", "u"),
+    }
+    plant_params = components["plant"].findall(".//ssv:Parameter", NS)
+    assert [(p.get("name"), p[0].tag.split("}")[1], p[0].get("value")) for p in plant_params] == [
+        ("friction_model", "Integer", "2")  # "paper", by its item value
+    ]
+
+
+def test_the_moves_are_a_libcosim_scenario_half_a_sample_before_their_sample(paper_ssp: Path) -> None:
+    doc = json.loads(zipfile.ZipFile(paper_ssp).read(ssp_mod.MOVES_ENTRY))
+    assert doc["defaults"] == {"model": "controller", "action": "override"}
+    assert [(e["variable"], e["value"]) for e in doc["events"]] == [
+        ("target", 0.2),
+        ("motion_time", pytest.approx(0.6, abs=1e-15)),  # K* = 60 samples
+        ("move_request", 1),
+    ]
+    assert [e["time"] for e in doc["events"]] == [pytest.approx(0.395, abs=1e-15)] * 3
+    assert doc["end"] == pytest.approx(2.5, abs=1e-15)
+
+
+def _by_name(fmu: Path) -> dict[str, Any]:
+    return {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+
+
+def test_the_packaged_plant_declares_its_enumeration_as_an_integer(
+    paper_ssp: Path, plant_fmu: Path, tmp_path: Path
+) -> None:
+    packaged = tmp_path / "plant.fmu"
+    packaged.write_bytes(zipfile.ZipFile(paper_ssp).read(ssp_mod.PLANT_ENTRY))
+    assert validate_fmu(str(packaged)) == []
+    new, old = _by_name(packaged), _by_name(plant_fmu)
+    assert (new["friction_model"].type, old["friction_model"].type) == ("Integer", "Enumeration")
+    assert new["friction_model"].valueReference == old["friction_model"].valueReference
+    assert str(new["friction_model"].start) == str(old["friction_model"].start) == "1"
+    others = sorted(set(old) - {"friction_model"})
+    assert [(new[n].type, new[n].valueReference) for n in others] == [
+        (old[n].type, old[n].valueReference) for n in others
+    ]
+    with zipfile.ZipFile(packaged) as new_zip, zipfile.ZipFile(plant_fmu) as old_zip:
+        binaries = [n for n in old_zip.namelist() if n.startswith("binaries/")]
+        assert binaries
+        assert [new_zip.read(n) for n in binaries] == [old_zip.read(n) for n in binaries]
+
+
+def test_enumerations_as_integers_changes_only_the_named_variables() -> None:
+    text = (
+        '<a><ScalarVariable name="m" valueReference="3"><Enumeration declaredType="T" start="2"/></ScalarVariable>'
+        '<ScalarVariable name="n" valueReference="4"><Enumeration declaredType="T" start="1"/></ScalarVariable></a>'
+    )
+    assert ssp_mod.enumerations_as_integers(text, ["m"]) == (
+        '<a><ScalarVariable name="m" valueReference="3"><Integer start="2"/></ScalarVariable>'
+        '<ScalarVariable name="n" valueReference="4"><Enumeration declaredType="T" start="1"/></ScalarVariable></a>'
+    )
+
+
+# --- the move schedule -------------------------------------------------------------------------
+
+
+def test_move_events_follow_reference_at() -> None:
+    import controller as ctl
+
+    moves = (ctl.Move(0.0, 0.1, 0.3), ctl.Move(0.405, 0.2, 0.6), ctl.Move(2.0, 0.0, 0.0))
+    events = move_events(moves, 0.01, 250)
+    assert [(e.k, e.target, e.request) for e in events] == [(0, 0.1, 1), (41, 0.2, 2), (200, 0.0, 3)]
+    # K* at the sample the move is taken, as reference_at gives it (0.405 + 0.6 - 0.41 s: 59.4999.. -> 59)
+    assert [round(e.motion_time / 0.01) for e in events] == [30, 59, 0]
+    for e in events:
+        assert ctl.reference_at(moves, e.k * 0.01, 0.01, [0.0]).k_star == round(e.motion_time / 0.01)
+
+
+def test_a_move_at_t0_is_given_as_start_values(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
+    scenario = sc.load("paper", [*NOISELESS, "moves=[{time=0.0, target=0.1, motion_time=0.5}]"])
+    root = _ssd(write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "t0.ssp"))
+    params = root.findall("ssd:System/ssd:Elements/ssd:Component[@name='controller']//ssv:Parameter", NS)
+    assert {p.get("name"): float(p[0].get("value")) for p in params} == {
+        "sample_offset": 0.0,
+        "target": 0.1,
+        "motion_time": 0.5,
+        "move_request": 1.0,
+    }
+    assert json.loads(zipfile.ZipFile(tmp_path / "t0.ssp").read(ssp_mod.MOVES_ENTRY))["events"] == []
+
+
+# --- runs in libcosim --------------------------------------------------------------------------
+
+
+class OneSampleLate:
+    """The scenario's controller whose current is applied one sample late (u_0 over the first two
+    samples), as libcosim's Jacobi step applies the controller FMU's: `computed` keeps u_k."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner, self.dt, self.n_max = inner, inner.dt, inner.n_max
+        self.previous: Any = None
+        self.computed: list[float] = []
+
+    def reset(self, y0: Any) -> None:
+        self.previous, self.computed = None, []
+        self.inner.reset(y0)
+
+    def step(self, y: Any, reference: Any) -> Any:
+        step = self.inner.step(y, reference)
+        applied = step.u if self.previous is None else self.previous
+        self.previous = step.u.copy()
+        self.computed.append(float(step.u[0]))
+        return step._replace(u=applied)
+
+
+def cosim_run(scenario: Any, *, one_sample_late: bool) -> tuple[dict[str, np.ndarray], list[float]]:
+    """`cosim run`'s loop (no logs) on `scenario`: its arrays and the currents the controller computed."""
+    prepared = master.prepare(scenario, logs=[])
+    late = OneSampleLate(prepared.controller)
+    if one_sample_late:
+        prepared = dataclasses.replace(prepared, controller=late)
+    arrays = master.result(prepared, master.execute(prepared)).arrays
+    return arrays, late.computed if one_sample_late else list(arrays["current"])
+
+
+def _check_equal(run: LibcosimRun, arrays: dict[str, np.ndarray], computed: list[float]) -> None:
+    assert run.position.shape == arrays["position_true"].shape
+    np.testing.assert_allclose(run.position, arrays["position_true"], rtol=0, atol=POSITION_TOL)
+    np.testing.assert_allclose(run.current, computed, rtol=0, atol=CURRENT_TOL)
+    np.testing.assert_allclose(run.applied_current, arrays["current"], rtol=0, atol=CURRENT_TOL)
+    np.testing.assert_array_equal(run.horizon, arrays["horizon"])
+    np.testing.assert_array_equal(run.k_star, arrays["k_star"])
+
+
+def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(paper_ssp: Path) -> None:
+    _libcosimpy()
+    run = run_ssp(paper_ssp)
+    arrays, computed = cosim_run(sc.load("paper", list(NOISELESS)), one_sample_late=True)
+    _check_equal(run, arrays, computed)
+    assert run.k_star[40] == 60 and run.k_star[39] == 0  # the move reached the controller at its sample
+    assert np.ptp(run.position) > 0.19  # it moved
+
+
+def test_motor_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
+    plant_fmu: Path, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    _libcosimpy()
+    folder = tmp_path_factory.mktemp("motor")
+    controller = build_python_controller(folder, "motor", NOISELESS)
+    scenario = sc.load("motor", list(NOISELESS))
+    run = run_ssp(write_ssp(plant_fmu, controller, scenario, folder / "motor.ssp"))
+    arrays, computed = cosim_run(scenario, one_sample_late=True)
+    _check_equal(run, arrays, computed)
+
+
+def test_the_zero_delay_cosim_run_differs_by_the_jacobi_delay(paper_ssp: Path) -> None:
+    """No libcosim algorithm closes the loop without the delay: the same system, Gauss-Seidel in
+    `cosim run`, moves differently (measured: 8.7 mm at most on paper)."""
+    _libcosimpy()
+    run = run_ssp(paper_ssp)
+    arrays, _ = cosim_run(sc.load("paper", list(NOISELESS)), one_sample_late=False)
+    assert np.max(np.abs(run.position - arrays["position_true"])) > 1e-3
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+
+def test_noise_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
+    with pytest.raises(SspError, match=r"^noise.std = 5e-07: the exported system has no measurement noise, expected 0"):
+        write_ssp(plant_fmu, paper_controller, sc.load("paper"), tmp_path / "x.ssp")
+
+
+def test_an_fmi3_plant_is_refused(paper_controller: Path, tmp_path: Path) -> None:
+    fmi3 = models.ensure_fmu("linear_motor", 3)
+    with pytest.raises(
+        SspError, match=r"^plant FMU is FMI 3.0: expected FMI 2.0 \(libcosim reads FMI 1.0 and 2.0 only\)$"
+    ):
+        write_ssp(fmi3, paper_controller, sc.load("paper", list(NOISELESS)), tmp_path / "x.ssp")
+
+
+def test_a_controller_fmu_without_the_interface_is_refused(plant_fmu: Path, tmp_path: Path) -> None:
+    with pytest.raises(SspError, match=r"^controller FMU has no variable 'position_measured': expected a Real input$"):
+        write_ssp(plant_fmu, plant_fmu, sc.load("paper", list(NOISELESS)), tmp_path / "x.ssp")
+
+
+def test_an_unknown_plant_parameter_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
+    scenario = sc.load("paper", list(NOISELESS))
+    scenario = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, parameters={"mas": 5.0}))
+    with pytest.raises(SspError, match=r"^plant.parameters.mas: the plant FMU has no parameter 'mas'$"):
+        write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "x.ssp")
+
+
+def test_an_output_not_ending_in_ssp_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
+    with pytest.raises(SspError, match=r"^out = '.*x.zip': expected a file name ending in .ssp$"):
+        write_ssp(plant_fmu, paper_controller, sc.load("paper", list(NOISELESS)), tmp_path / "x.zip")
+
+
+def test_without_libcosimpy_the_run_says_how_to_install_it(paper_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "libcosimpy.CosimExecution", None)  # import fails as when not installed
+    with pytest.raises(
+        LibcosimMissing, match=r"^libcosimpy is not installed: expected `pip install libcosimpy==0.0.6`$"
+    ):
+        run_ssp(paper_ssp)
