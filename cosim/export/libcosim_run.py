@@ -14,9 +14,12 @@ actuation delay, u_0 (computed in initialization) acting over the first two samp
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
@@ -101,14 +104,49 @@ def _experiment(ssp: Path) -> _Experiment:
     )
 
 
-def run_ssp(ssp: Path, *, log_level: str = "ERROR") -> LibcosimRun:
+def run_ssp(ssp: Path, *, isolated: bool = True, log_level: str = "ERROR") -> LibcosimRun:
     """Run the exported system `ssp` in libcosim from t = 0 to its stop time, its moves applied by
-    libcosim's scenario manager; the plant's and controller's values per sample."""
+    libcosim's scenario manager; the plant's and controller's values per sample. `isolated`: in a
+    child process (libcosim 0.11 ends its process with std::terminate when an FMU fails during
+    initialization); its failure is a LibcosimError naming libcosim's message."""
+    _libcosimpy()
+    ssp = Path(ssp)
+    exp = _experiment(ssp)
+    if not isolated:
+        return _run_here(ssp, exp, log_level)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run.npz"
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[2])  # this cosim package first, in the child too
+        env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+        cmd = [sys.executable, "-m", "cosim.export.libcosim_run", str(ssp), str(out), log_level]
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        if proc.returncode != 0 or not out.exists():
+            raise LibcosimError(f"libcosim failed running {ssp.name}: {_reason(proc.stderr, proc.returncode)}")
+        with np.load(out) as saved:
+            arrays = {name: saved[name] for name in saved.files}
+    return LibcosimRun(**{name: value for name, value in arrays.items() if name != "dt"}, dt=float(arrays["dt"]))
+
+
+def _reason(stderr: str, code: int) -> str:
+    """libcosim's message in a child's stderr: the exception that terminated it, else our one line."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    for line in lines:
+        if line.startswith("what():"):
+            return line.removeprefix("what():").strip()
+    for line in reversed(lines):
+        if line.startswith(_CHILD_ERROR):
+            return line.removeprefix(_CHILD_ERROR)
+    return lines[-1] if lines else f"exit code {code}"
+
+
+_CHILD_ERROR = "libcosim_run error: "
+
+
+def _run_here(ssp: Path, exp: _Experiment, log_level: str) -> LibcosimRun:
     execution = _libcosimpy()
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
-    ssp = Path(ssp)
-    exp = _experiment(ssp)
     log_output_level(getattr(CosimLogLevel, log_level))
     ex = _call("loading the system", lambda: execution.CosimExecution.from_ssp_file(str(ssp)))
     with tempfile.TemporaryDirectory() as tmp:
@@ -116,6 +154,18 @@ def run_ssp(ssp: Path, *, log_level: str = "ERROR") -> LibcosimRun:
         with zipfile.ZipFile(ssp) as z:
             moves.write_bytes(z.read(MOVES_ENTRY))
         return _simulate(ex, moves, exp)
+
+
+def main(argv: list[str]) -> int:
+    """The child of an isolated run: `python -m cosim.export.libcosim_run SSP OUT.npz LOG_LEVEL`."""
+    ssp, out, log_level = Path(argv[0]), Path(argv[1]), argv[2]
+    try:
+        run = _run_here(ssp, _experiment(ssp), log_level)
+    except CosimError as exc:
+        print(f"{_CHILD_ERROR}{exc}", file=sys.stderr)
+        return 1
+    np.savez(out, **{f.name: getattr(run, f.name) for f in fields(run)})
+    return 0
 
 
 def _simulate(ex: Any, moves: Path, exp: _Experiment) -> LibcosimRun:
@@ -191,3 +241,7 @@ def _last_error() -> str:
     from libcosimpy._internal import get_last_error_message
 
     return str(get_last_error_message()) or "no message"
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

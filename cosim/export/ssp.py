@@ -39,11 +39,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.etree import ElementTree as ET
 
-import controller as ctl
 from cosim.errors import InputError
 from cosim.fmu_archive import describe
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # controller is imported where it is used: the libcosim child process needs none of it
+    import controller as ctl
     from cosim.scenario import Scenario
 
 __all__ = [
@@ -98,6 +98,8 @@ def move_events(moves: Sequence[ctl.Move], dt: float, steps: int) -> list[MoveEv
     """The samples at which the reference of `controller.reference_at` takes a new move, with the
     controller FMU's inputs for it (K* as motion_time = K* dt). A move that `reference_at` continues
     (same target, K* one less, not below 0) is no event; before the first move there is none."""
+    import controller as ctl
+
     events: list[MoveEvent] = []
     previous: tuple[float, int] | None = None
     for k in range(steps):
@@ -122,6 +124,8 @@ def write_ssp(
     """Write the system of `scenario` (its plant FMU `plant_fmu`, the controller FMU exported from
     it for `kind`) to the SSP archive `out` (.ssp); return `out`. Measurement noise is not part of
     the system: a scenario with noise.std > 0 is refused (run the comparison with noise.std = 0)."""
+    import controller as ctl
+
     out = Path(out)
     if out.suffix != ".ssp":
         raise SspError(f"out = {str(out)!r}: expected a file name ending in .ssp")
@@ -237,11 +241,14 @@ def _value(var: Any, value: Any, where: str) -> Any:
         return int(value)
     if var.type == "Boolean":
         return bool(value)
-    if var.type == "Integer":
-        return int(value)
     if var.type == "String":
         return str(value)
-    return float(value)
+    number = int(value) if var.type == "Integer" else float(value)
+    low = -math.inf if var.min is None else float(var.min)
+    high = math.inf if var.max is None else float(var.max)
+    if not low <= number <= high:
+        raise SspError(f"{where} = {number!r}: expected a value in [{low:g}, {high:g}] (the FMU's min and max)")
+    return number
 
 
 def _controller_start(variables: dict[str, Any], events: list[MoveEvent]) -> list[tuple[str, str, Any]]:

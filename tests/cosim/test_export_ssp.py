@@ -28,7 +28,7 @@ import models
 from cosim import master
 from cosim import scenario as sc
 from cosim.export import ssp as ssp_mod
-from cosim.export.libcosim_run import LibcosimMissing, LibcosimRun, run_ssp
+from cosim.export.libcosim_run import LibcosimError, LibcosimMissing, LibcosimRun, run_ssp
 from cosim.export.ssp import NS, SspError, move_events, write_ssp
 
 HERE = Path(__file__).parent
@@ -234,34 +234,59 @@ def _check_equal(run: LibcosimRun, arrays: dict[str, np.ndarray], computed: list
     np.testing.assert_array_equal(run.k_star, arrays["k_star"])
 
 
-def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(paper_ssp: Path) -> None:
+@pytest.fixture(scope="module")
+def paper_run(paper_ssp: Path) -> LibcosimRun:
     _libcosimpy()
-    run = run_ssp(paper_ssp)
+    return run_ssp(paper_ssp)  # isolated: in a child process
+
+
+def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(paper_run: LibcosimRun) -> None:
     arrays, computed = cosim_run(sc.load("paper", list(NOISELESS)), one_sample_late=True)
-    _check_equal(run, arrays, computed)
-    assert run.k_star[40] == 60 and run.k_star[39] == 0  # the move reached the controller at its sample
-    assert np.ptp(run.position) > 0.19  # it moved
+    _check_equal(paper_run, arrays, computed)
+    assert paper_run.k_star[40] == 60 and paper_run.k_star[39] == 0  # the move reached the controller at its sample
+    assert np.ptp(paper_run.position) > 0.19  # it moved
 
 
-def test_motor_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
-    plant_fmu: Path, tmp_path_factory: pytest.TempPathFactory
+@pytest.mark.parametrize(("name", "kind"), [("motor", "offset-free-eompc"), ("paper", "eompc")])
+def test_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
+    name: str, kind: str, plant_fmu: Path, tmp_path: Path
 ) -> None:
     _libcosimpy()
-    folder = tmp_path_factory.mktemp("motor")
-    controller = build_python_controller(folder, "motor", NOISELESS)
-    scenario = sc.load("motor", list(NOISELESS))
-    run = run_ssp(write_ssp(plant_fmu, controller, scenario, folder / "motor.ssp"))
+    controller = build_python_controller(tmp_path, name, NOISELESS, kind)
+    scenario = sc.load(name, [*NOISELESS, f"controller.kind={kind}"])
+    run = run_ssp(write_ssp(plant_fmu, controller, scenario, tmp_path / f"{name}.ssp"), isolated=False)
     arrays, computed = cosim_run(scenario, one_sample_late=True)
     _check_equal(run, arrays, computed)
 
 
-def test_the_zero_delay_cosim_run_differs_by_the_jacobi_delay(paper_ssp: Path) -> None:
+def test_the_zero_delay_cosim_run_differs_by_the_jacobi_delay(paper_run: LibcosimRun) -> None:
     """No libcosim algorithm closes the loop without the delay: the same system, Gauss-Seidel in
     `cosim run`, moves differently (measured: 8.7 mm at most on paper)."""
-    _libcosimpy()
-    run = run_ssp(paper_ssp)
     arrays, _ = cosim_run(sc.load("paper", list(NOISELESS)), one_sample_late=False)
-    assert np.max(np.abs(run.position - arrays["position_true"])) > 1e-3
+    assert np.max(np.abs(paper_run.position - arrays["position_true"])) > 1e-3
+
+
+def test_an_fmu_failing_in_initialization_is_a_one_line_error(
+    plant_fmu: Path, paper_controller: Path, tmp_path: Path
+) -> None:
+    """libcosim ends its process when an FMU fails in initialization: the isolated run reports it."""
+    _libcosimpy()
+    scenario = sc.load("paper", list(NOISELESS))
+    ssp = write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "bad.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        ssd = z.read(ssp_mod.SSD_ENTRY).decode()
+        entries = {n: z.read(n) for n in z.namelist() if n != ssp_mod.SSD_ENTRY}
+    first = '<ssv:Parameter name="friction_model">'
+    bad = ssd.replace(first, f'<ssv:Parameter name="cogging_period"><ssv:Real value="-1.0" /></ssv:Parameter>{first}')
+    with zipfile.ZipFile(ssp, "w") as z:
+        z.writestr(ssp_mod.SSD_ENTRY, bad)
+        for n, data in entries.items():
+            z.writestr(n, data)
+    with pytest.raises(
+        LibcosimError,
+        match=r"^libcosim failed running bad.ssp: Model error: fmi2SetReal: cogging_period = -1 is out of range",
+    ):
+        run_ssp(ssp)
 
 
 # --- bad input ---------------------------------------------------------------------------------
@@ -289,6 +314,13 @@ def test_an_unknown_plant_parameter_is_refused(plant_fmu: Path, paper_controller
     scenario = sc.load("paper", list(NOISELESS))
     scenario = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, parameters={"mas": 5.0}))
     with pytest.raises(SspError, match=r"^plant.parameters.mas: the plant FMU has no parameter 'mas'$"):
+        write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "x.ssp")
+
+
+def test_a_plant_parameter_out_of_its_range_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
+    scenario = sc.load("paper", [*NOISELESS, "plant.parameters.internal_step=-1"])
+    expected = r"^plant.parameters.internal_step = -1.0: expected a value in \[1e-09, 1\] \(the FMU's min and max\)$"
+    with pytest.raises(SspError, match=expected):
         write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "x.ssp")
 
 
