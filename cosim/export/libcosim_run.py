@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cosim.errors import CosimError, FailureError, InputError
-from cosim.export.ssp import CONTROLLER, MOVES_ENTRY, NS, PLANT, SSD_ENTRY
+from cosim.export.ssp import CONTROLLER, NS, PLANT, SCENARIO_ENTRY, SSD_ENTRY
 
 __all__ = ["LibcosimError", "LibcosimMissing", "LibcosimRun", "run_ssp"]
 
@@ -150,9 +150,9 @@ def _run_here(ssp: Path, exp: _Experiment, log_level: str) -> LibcosimRun:
     log_output_level(getattr(CosimLogLevel, log_level))
     ex = _call("loading the system", lambda: execution.CosimExecution.from_ssp_file(str(ssp)))
     with tempfile.TemporaryDirectory() as tmp:
-        moves = Path(tmp) / "moves.json"
+        moves = Path(tmp) / "scenario.json"
         with zipfile.ZipFile(ssp) as z:
-            moves.write_bytes(z.read(MOVES_ENTRY))
+            moves.write_bytes(z.read(SCENARIO_ENTRY))
         return _simulate(ex, moves, exp)
 
 
@@ -180,7 +180,7 @@ def _simulate(ex: Any, moves: Path, exp: _Experiment) -> LibcosimRun:
     manager = CosimManipulator.create_scenario_manager()
     ex.add_manipulator(manager)
     if not ex.load_scenario(manager, str(moves)):
-        raise LibcosimError(f"libcosim could not load the moves {MOVES_ENTRY}: {_last_error()}")
+        raise LibcosimError(f"libcosim could not load the scenario {SCENARIO_ENTRY}: {_last_error()}")
     if not ex.simulate_until(exp.steps * exp.dt_ns):
         raise LibcosimError(f"libcosim failed at t = {ex.status().current_time * 1e-9:g} s: {_last_error()}")
     n = exp.steps

@@ -8,11 +8,15 @@
   the scenario's duration) and, in the Open Simulation Platform's annotations that libcosim reads, a
   fixed-step algorithm with the sample time as base step and as both components' step size hint;
 - ``resources/plant.fmu`` and ``resources/controller.fmu``;
-- ``resources/moves.json``: the scenario's moves as a libcosim scenario file (SSP itself has no
-  input schedule): at each sample a move is taken, ``target``, ``motion_time`` (K* dt) and
+- ``resources/scenario.json``: what SSP has no schema for, as a libcosim scenario file: the
+  scenario's moves (at each sample a move is taken, ``target``, ``motion_time`` (K* dt) and
   ``move_request`` (1, 2, ...) are overridden together, half a sample before that sample, so that
-  they are set before the controller's step that starts there. A move at t = 0 is given as start
-  values of those inputs in the SSD instead (the controller computes sample 0 in initialization).
+  they are set before the controller's step that starts there; a move at t = 0 is given as start
+  values of those inputs in the SSD instead, since the controller computes sample 0 in
+  initialization) and its measurement noise n_k (`cosim run`'s sequence: n_0 is the offset of a
+  linear transformation on the measurement's connection, present in initialization, and from
+  sample k >= 1 on a bias n_k - n_0 on ``position_measured``, so the controller measures
+  y_k + n_0 + (n_k - n_0): `cosim run`'s y_k + n_k to a rounding, about 1e-22 m).
 
 Timing: libcosim's fixed-step algorithm is Jacobi (both FMUs step over the same interval, then the
 outputs are transferred), so the controller computes u_k from y_k at the start of its step
@@ -39,6 +43,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from xml.etree import ElementTree as ET
 
+import numpy as np
+from numpy.typing import NDArray
+
 from cosim.errors import InputError
 from cosim.fmu_archive import describe
 
@@ -49,8 +56,8 @@ if TYPE_CHECKING:  # controller is imported where it is used: the libcosim child
 __all__ = [
     "CONTROLLER",
     "CONTROLLER_INPUTS",
-    "MOVES_ENTRY",
     "PLANT",
+    "SCENARIO_ENTRY",
     "SSD_ENTRY",
     "MoveEvent",
     "SspError",
@@ -63,7 +70,7 @@ PLANT = "plant"
 CONTROLLER = "controller"
 PLANT_ENTRY = "resources/plant.fmu"
 CONTROLLER_ENTRY = "resources/controller.fmu"
-MOVES_ENTRY = "resources/moves.json"
+SCENARIO_ENTRY = "resources/scenario.json"
 
 # The controller FMU's variables this system uses, with their SSP connector types.
 CONTROLLER_INPUTS = {"position_measured": "Real", "target": "Real", "motion_time": "Real", "move_request": "Integer"}
@@ -122,8 +129,10 @@ def write_ssp(
     kind: str | None = None,
 ) -> Path:
     """Write the system of `scenario` (its plant FMU `plant_fmu`, the controller FMU exported from
-    it for `kind`) to the SSP archive `out` (.ssp); return `out`. Measurement noise is not part of
-    the system: a scenario with noise.std > 0 is refused (run the comparison with noise.std = 0)."""
+    it for `kind`) to the SSP archive `out` (.ssp); return `out`. The scenario's measurement noise
+    (the sequence `cosim run` adds) is in the system too: n_0 as the offset of the measurement's
+    connection (a linear transformation, there in initialization), n_k - n_0 as a libcosim bias on
+    position_measured from sample k on."""
     import controller as ctl
 
     out = Path(out)
@@ -132,11 +141,6 @@ def write_ssp(
     dt = scenario.controller_for(kind).model.lti().dt
     steps = int(round(scenario.duration / dt))
     _check_time(dt, "the sample time dt")
-    if scenario.noise.std != 0.0:
-        raise SspError(
-            f"noise.std = {scenario.noise.std:g}: the exported system has no measurement noise, expected 0"
-            " (--set noise.std=0)"
-        )
     plant_md, controller_md = describe(Path(plant_fmu)), describe(Path(controller_fmu))
     plant_vars = _variables(plant_md, "plant FMU")
     controller_vars = _variables(controller_md, "controller FMU")
@@ -145,6 +149,7 @@ def write_ssp(
     _require(controller_vars, "controller FMU", _controller_roles())
     _check_controller_dt(controller_vars, dt)
     events = move_events(tuple(ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves), dt, steps)
+    noise = measurement_noise(scenario, steps)
     system = _System(
         name=scenario.name,
         dt=dt,
@@ -153,6 +158,7 @@ def write_ssp(
         plant_position=v.position,
         plant_parameters=_parameters(plant_vars, dict(scenario.plant.parameters), "plant.parameters"),
         controller_parameters=_controller_start(controller_vars, events),
+        noise_offset=float(noise[0]) if noise.size else 0.0,
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
@@ -161,7 +167,7 @@ def write_ssp(
             z.writestr(SSD_ENTRY, ssd_text(system))
             z.writestr(PLANT_ENTRY, _plant_archive(Path(plant_fmu), plant_md))
             z.write(controller_fmu, CONTROLLER_ENTRY)
-            z.writestr(MOVES_ENTRY, scenario_json(events, dt, steps * dt))
+            z.writestr(SCENARIO_ENTRY, scenario_json(events, noise, dt, steps * dt))
         partial.replace(out)
     return out
 
@@ -175,6 +181,7 @@ class _System:
     plant_position: str
     plant_parameters: list[tuple[str, str, Any]]  # name, SSV type, value
     controller_parameters: list[tuple[str, str, Any]]
+    noise_offset: float  # n_0 [m]: the offset of the measurement's connection
 
 
 def _check_time(value: float, what: str) -> None:
@@ -213,8 +220,8 @@ def _require(variables: dict[str, Any], what: str, roles: dict[str, tuple[str, t
 
 
 def _check_controller_dt(variables: dict[str, Any], dt: float) -> None:
-    """The controller FMU's own sample time, where it declares one as a constant `dt`."""
-    var = variables.get("dt")
+    """The controller FMU's own sample time, its constant `sample_time` where it declares one."""
+    var = variables.get("sample_time")
     if var is not None and var.start is not None and abs(float(var.start) - dt) > 1e-12:
         raise SspError(f"controller FMU dt = {float(var.start)!r} s: expected the scenario's sample time {dt!r} s")
 
@@ -260,18 +267,28 @@ def _controller_start(variables: dict[str, Any], events: list[MoveEvent]) -> lis
     return start
 
 
-def scenario_json(events: Iterable[MoveEvent], dt: float, stop: float) -> str:
+def measurement_noise(scenario: Scenario, steps: int) -> NDArray[np.float64]:
+    """The noise `cosim run` adds to the measured position, one value per sample (as cosim.master.prepare)."""
+    return np.random.default_rng(scenario.noise.seed).normal(0.0, scenario.noise.std, steps)
+
+
+def scenario_json(events: Iterable[MoveEvent], noise: NDArray[np.float64], dt: float, stop: float) -> str:
     """The libcosim scenario (JSON) that overrides the controller's move inputs at each event after
-    sample 0, half a sample before it (its step starts at k dt: whole nanoseconds either way)."""
-    entries = []
-    for e in events:
-        if e.k == 0:
-            continue  # start values in the SSD: the controller computes sample 0 in initialization
-        time = (e.k - 0.5) * dt
-        for name, value in (("target", e.target), ("motion_time", e.motion_time), ("move_request", e.request)):
-            entries.append({"time": time, "variable": name, "value": value})
+    sample 0 and biases its measured position by n_k - n_0 from each sample k >= 1 on (when there is
+    noise), half a sample before the sample (its step starts at k dt: whole nanoseconds either way)."""
+    entries: list[dict[str, Any]] = []
+    moves = {e.k: e for e in events if e.k > 0}  # k = 0: start values in the SSD (computed in initialization)
+    for k in range(1, noise.size):
+        time = (k - 0.5) * dt
+        if noise[0] != 0.0 or noise[k] != 0.0:
+            bias = float(noise[k] - noise[0])
+            entries.append({"time": time, "variable": "position_measured", "action": "bias", "value": bias})
+        e = moves.get(k)
+        if e is not None:
+            for name, value in (("target", e.target), ("motion_time", e.motion_time), ("move_request", e.request)):
+                entries.append({"time": time, "variable": name, "value": value})
     doc = {
-        "description": "the scenario's moves: the controller FMU's move inputs, set before the step of their sample",
+        "description": "the controller FMU's move inputs and measurement noise, set before the step of their sample",
         "defaults": {"model": CONTROLLER, "action": "override"},
         "events": entries,
         "end": stop,
@@ -301,7 +318,13 @@ def ssd_text(system: _System) -> str:
         (CONTROLLER, CONTROLLER_OUTPUT, PLANT, system.plant_input),
     ):
         attrs = {"startElement": start, "startConnector": start_connector}
-        ET.SubElement(connections, _q("ssd", "Connection"), attrs | {"endElement": end, "endConnector": end_connector})
+        link = ET.SubElement(
+            connections, _q("ssd", "Connection"), attrs | {"endElement": end, "endConnector": end_connector}
+        )
+        if end_connector == "position_measured" and system.noise_offset != 0.0:
+            ET.SubElement(
+                link, _q("ssc", "LinearTransformation"), {"factor": "1.0", "offset": repr(system.noise_offset)}
+            )
     experiment = ET.SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": "0", "stopTime": repr(system.stop)})
     algorithm = ET.SubElement(_osp_annotation(experiment), _q("osp", "Algorithm"))
     ET.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(system.dt)})
@@ -312,7 +335,7 @@ def ssd_text(system: _System) -> str:
 def _description(system: _System) -> str:
     return (
         f"The plant and the exported controller of scenario {system.name!r}, sampled every {system.dt:g} s;"
-        f" the moves are in {MOVES_ENTRY} (a libcosim scenario)"
+        f" the moves and the measurement noise are in {SCENARIO_ENTRY} (a libcosim scenario)"
     )
 
 

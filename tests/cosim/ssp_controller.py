@@ -44,14 +44,16 @@ class PythonController(Fmi2Slave):
         self.iterations = 0
         for name in ("position_measured", "target", "motion_time"):
             self.register_variable(Real(name, causality=Fmi2Causality.input))
-        self.register_variable(Integer("move_request", causality=Fmi2Causality.input))
+        self.register_variable(
+            Integer("move_request", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete)
+        )
         self.register_variable(
             Real("sample_offset", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
         )
         for name in ("current", "disturbance_estimate", "current_target"):
             self.register_variable(Real(name, causality=Fmi2Causality.output))
         for name in ("horizon", "k_star", "status", "qps", "iterations"):
-            self.register_variable(Integer(name, causality=Fmi2Causality.output))
+            self.register_variable(Integer(name, causality=Fmi2Causality.output, variability=Fmi2Variability.discrete))
         self._controller = None
         self._next = 0  # the next sample to compute
 

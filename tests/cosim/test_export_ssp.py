@@ -6,7 +6,7 @@ project's Python controller built as a pythonfmu FMU with the controller FMU's i
 contract (ssp_controller.py). libcosim's fixed-step algorithm is Jacobi, so the plant receives u_k
 one sample late; its positions are compared, per sample, with `cosim run`'s loop (the master, the
 real plant FMU, the real controller) whose controller's current is applied one sample late, and the
-zero-delay `cosim run` is shown to differ. Measurement noise is off (noise.std = 0): the system has none.
+zero-delay `cosim run` is shown to differ. The scenario's measurement noise is in the system too.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+import controller as ctl
 import models
 from cosim import master
 from cosim import scenario as sc
@@ -34,6 +35,9 @@ from cosim.export.ssp import NS, SspError, move_events, write_ssp
 HERE = Path(__file__).parent
 POSITION_TOL = 1e-9  # m
 CURRENT_TOL = 1e-9  # A
+# With noise the controller measures (y_k + n_0) + (n_k - n_0), not y_k + n_k: a rounding at the
+# ulp of y (1e-17 m) that motor's stick-slip loop grows to 1e-12 m and 1.6e-9 A (measured).
+CURRENT_TOL_NOISE = 1e-8  # A
 NOISELESS = ("noise.std=0",)
 
 
@@ -41,7 +45,7 @@ def _libcosimpy() -> None:
     pytest.importorskip("libcosimpy", reason="libcosimpy is not installed (pip install libcosimpy==0.0.6)")
 
 
-def build_python_controller(out: Path, scenario: str, overrides: tuple[str, ...], kind: str | None = None) -> Path:
+def build_python_controller(out: Path, scenario: str, overrides: tuple[str, ...] = (), kind: str | None = None) -> Path:
     """ssp_controller.py with its controller.json, built by pythonfmu (offline) into out/."""
     out.mkdir(parents=True, exist_ok=True)
     config = out / "controller.json"
@@ -58,7 +62,7 @@ def plant_fmu() -> Path:
 
 @pytest.fixture(scope="module")
 def paper_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return build_python_controller(tmp_path_factory.mktemp("paper"), "paper", NOISELESS)
+    return build_python_controller(tmp_path_factory.mktemp("paper"), "paper")  # noise is not the controller's
 
 
 def _ssd(path: Path) -> Any:
@@ -86,7 +90,7 @@ def test_the_ssd_validates_against_the_ssp_1_0_schema(paper_ssp: Path) -> None:
 
 def test_the_archive_holds_the_ssd_both_fmus_and_the_moves(paper_ssp: Path) -> None:
     names = set(zipfile.ZipFile(paper_ssp).namelist())
-    assert names == {ssp_mod.SSD_ENTRY, ssp_mod.PLANT_ENTRY, ssp_mod.CONTROLLER_ENTRY, ssp_mod.MOVES_ENTRY}
+    assert names == {ssp_mod.SSD_ENTRY, ssp_mod.PLANT_ENTRY, ssp_mod.CONTROLLER_ENTRY, ssp_mod.SCENARIO_ENTRY}
 
 
 def test_the_ssd_has_what_libcosim_reads(paper_ssp: Path) -> None:
@@ -117,7 +121,7 @@ def test_the_ssd_has_what_libcosim_reads(paper_ssp: Path) -> None:
 
 
 def test_the_moves_are_a_libcosim_scenario_half_a_sample_before_their_sample(paper_ssp: Path) -> None:
-    doc = json.loads(zipfile.ZipFile(paper_ssp).read(ssp_mod.MOVES_ENTRY))
+    doc = json.loads(zipfile.ZipFile(paper_ssp).read(ssp_mod.SCENARIO_ENTRY))
     assert doc["defaults"] == {"model": "controller", "action": "override"}
     assert [(e["variable"], e["value"]) for e in doc["events"]] == [
         ("target", 0.2),
@@ -126,6 +130,39 @@ def test_the_moves_are_a_libcosim_scenario_half_a_sample_before_their_sample(pap
     ]
     assert [e["time"] for e in doc["events"]] == [pytest.approx(0.395, abs=1e-15)] * 3
     assert doc["end"] == pytest.approx(2.5, abs=1e-15)
+
+
+def test_the_measurement_noise_is_an_offset_then_biases(
+    plant_fmu: Path, paper_controller: Path, tmp_path: Path
+) -> None:
+    scenario = sc.load("paper")
+    ssp = write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "noisy.ssp")
+    noise = master.prepare(scenario, logs=[]).noise  # what cosim run adds
+    link = _ssd(ssp).find("ssd:System/ssd:Connections/ssd:Connection[@endConnector='position_measured']", NS)
+    transformation = link.find("ssc:LinearTransformation", NS)
+    assert (float(transformation.get("factor")), float(transformation.get("offset"))) == (1.0, noise[0])
+    events = json.loads(zipfile.ZipFile(ssp).read(ssp_mod.SCENARIO_ENTRY))["events"]
+    biases = [e for e in events if e["variable"] == "position_measured"]
+    assert [e["action"] for e in biases] == ["bias"] * 249
+    assert [e["value"] for e in biases] == [float(n - noise[0]) for n in noise[1:]]
+    assert [e["time"] for e in biases] == pytest.approx([(k - 0.5) * 0.01 for k in range(1, 250)], abs=1e-15)
+    assert [e["variable"] for e in events if e["time"] == biases[39]["time"]] == [
+        "position_measured",
+        "target",
+        "motion_time",
+        "move_request",
+    ]
+
+
+def test_the_noisy_ssd_validates_against_the_ssp_1_0_schema(
+    plant_fmu: Path, paper_controller: Path, tmp_path: Path
+) -> None:
+    from fmpy.ssp import ssd as fmpy_ssd
+    from lxml import etree
+
+    ssp = write_ssp(plant_fmu, paper_controller, sc.load("paper"), tmp_path / "noisy.ssp")
+    schema = etree.XMLSchema(file=str(Path(fmpy_ssd.__file__).parent / "schema" / "SystemStructureDescription.xsd"))
+    assert schema.validate(_ssd(ssp)), [str(e) for e in schema.error_log]
 
 
 def _by_name(fmu: Path) -> dict[str, Any]:
@@ -167,8 +204,6 @@ def test_enumerations_as_integers_changes_only_the_named_variables() -> None:
 
 
 def test_move_events_follow_reference_at() -> None:
-    import controller as ctl
-
     moves = (ctl.Move(0.0, 0.1, 0.3), ctl.Move(0.405, 0.2, 0.6), ctl.Move(2.0, 0.0, 0.0))
     events = move_events(moves, 0.01, 250)
     assert [(e.k, e.target, e.request) for e in events] == [(0, 0.1, 1), (41, 0.2, 2), (200, 0.0, 3)]
@@ -188,18 +223,19 @@ def test_a_move_at_t0_is_given_as_start_values(plant_fmu: Path, paper_controller
         "motion_time": 0.5,
         "move_request": 1.0,
     }
-    assert json.loads(zipfile.ZipFile(tmp_path / "t0.ssp").read(ssp_mod.MOVES_ENTRY))["events"] == []
+    assert json.loads(zipfile.ZipFile(tmp_path / "t0.ssp").read(ssp_mod.SCENARIO_ENTRY))["events"] == []
 
 
 # --- runs in libcosim --------------------------------------------------------------------------
 
 
-class OneSampleLate:
+class OneSampleLate(ctl.Controller):
     """The scenario's controller whose current is applied one sample late (u_0 over the first two
-    samples), as libcosim's Jacobi step applies the controller FMU's: `computed` keeps u_k."""
+    samples), as libcosim's Jacobi step applies the controller FMU's: `computed` keeps u_k. (A
+    Controller for the master's loop, delegating to `inner`: its own __init__ builds nothing.)"""
 
-    def __init__(self, inner: Any) -> None:
-        self.inner, self.dt, self.n_max = inner, inner.dt, inner.n_max
+    def __init__(self, inner: ctl.Controller) -> None:
+        self.inner, self.kind, self.dt, self.n_max = inner, inner.kind, inner.dt, inner.n_max
         self.previous: Any = None
         self.computed: list[float] = []
 
@@ -225,45 +261,82 @@ def cosim_run(scenario: Any, *, one_sample_late: bool) -> tuple[dict[str, np.nda
     return arrays, late.computed if one_sample_late else list(arrays["current"])
 
 
-def _check_equal(run: LibcosimRun, arrays: dict[str, np.ndarray], computed: list[float]) -> None:
+def _check_equal(run: LibcosimRun, arrays: dict[str, np.ndarray], computed: list[float], current_tol: float) -> None:
     assert run.position.shape == arrays["position_true"].shape
     np.testing.assert_allclose(run.position, arrays["position_true"], rtol=0, atol=POSITION_TOL)
-    np.testing.assert_allclose(run.current, computed, rtol=0, atol=CURRENT_TOL)
-    np.testing.assert_allclose(run.applied_current, arrays["current"], rtol=0, atol=CURRENT_TOL)
+    np.testing.assert_allclose(run.current, computed, rtol=0, atol=current_tol)
+    np.testing.assert_allclose(run.applied_current, arrays["current"], rtol=0, atol=current_tol)
     np.testing.assert_array_equal(run.horizon, arrays["horizon"])
     np.testing.assert_array_equal(run.k_star, arrays["k_star"])
 
 
 @pytest.fixture(scope="module")
-def paper_run(paper_ssp: Path) -> LibcosimRun:
+def noisy_paper_run(plant_fmu: Path, paper_controller: Path, tmp_path_factory: pytest.TempPathFactory) -> LibcosimRun:
     _libcosimpy()
-    return run_ssp(paper_ssp)  # isolated: in a child process
+    ssp = write_ssp(plant_fmu, paper_controller, sc.load("paper"), tmp_path_factory.mktemp("noisy") / "paper.ssp")
+    return run_ssp(ssp)  # isolated: in a child process
 
 
-def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(paper_run: LibcosimRun) -> None:
-    arrays, computed = cosim_run(sc.load("paper", list(NOISELESS)), one_sample_late=True)
-    _check_equal(paper_run, arrays, computed)
-    assert paper_run.k_star[40] == 60 and paper_run.k_star[39] == 0  # the move reached the controller at its sample
-    assert np.ptp(paper_run.position) > 0.19  # it moved
+def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(noisy_paper_run: LibcosimRun) -> None:
+    """The Python controller as an FMU, the paper's scenario with its measurement noise."""
+    arrays, computed = cosim_run(sc.load("paper"), one_sample_late=True)
+    _check_equal(noisy_paper_run, arrays, computed, CURRENT_TOL)
+    assert noisy_paper_run.k_star[40] == 60 and noisy_paper_run.k_star[39] == 0  # the move came at its sample
+    assert np.ptp(noisy_paper_run.position) > 0.19  # it moved
 
 
 @pytest.mark.parametrize(("name", "kind"), [("motor", "offset-free-eompc"), ("paper", "eompc")])
 def test_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
     name: str, kind: str, plant_fmu: Path, tmp_path: Path
 ) -> None:
+    """The Python controller as an FMU, noiseless."""
     _libcosimpy()
-    controller = build_python_controller(tmp_path, name, NOISELESS, kind)
+    controller = build_python_controller(tmp_path, name, (), kind)
     scenario = sc.load(name, [*NOISELESS, f"controller.kind={kind}"])
     run = run_ssp(write_ssp(plant_fmu, controller, scenario, tmp_path / f"{name}.ssp"), isolated=False)
     arrays, computed = cosim_run(scenario, one_sample_late=True)
-    _check_equal(run, arrays, computed)
+    _check_equal(run, arrays, computed, CURRENT_TOL)
 
 
-def test_the_zero_delay_cosim_run_differs_by_the_jacobi_delay(paper_run: LibcosimRun) -> None:
+@pytest.fixture(scope="module")
+def c_controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The exported C controller FMU (FMI 2.0) of a scenario, built once per scenario."""
+    from cosim.export.fmu import build_controller_fmu
+    from cosim.export.generate import export_c
+
+    built: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in built:
+            folder = tmp_path_factory.mktemp(f"c_{name}")
+            export = export_c(sc.load(name), None, folder / "c")
+            built[name] = build_controller_fmu(export, 2, folder / f"{name}.fmu")
+        return built[name]
+
+    return get
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides", "current_tol"),
+    [("paper", (), CURRENT_TOL_NOISE), ("motor", (), CURRENT_TOL_NOISE), ("motor", NOISELESS, CURRENT_TOL)],
+    ids=["paper", "motor", "motor-noiseless"],
+)
+def test_the_c_controller_fmu_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
+    name: str, overrides: tuple[str, ...], current_tol: float, c_controller_fmu: Any, plant_fmu: Path, tmp_path: Path
+) -> None:
+    """The exported C controller FMU (offset-free EOMPC) and the plant, from the .ssp, in libcosim."""
+    _libcosimpy()
+    scenario = sc.load(name, list(overrides))
+    run = run_ssp(write_ssp(plant_fmu, c_controller_fmu(name), scenario, tmp_path / f"{name}.ssp"))
+    arrays, computed = cosim_run(scenario, one_sample_late=True)
+    _check_equal(run, arrays, computed, current_tol)
+
+
+def test_the_zero_delay_cosim_run_differs_by_the_jacobi_delay(noisy_paper_run: LibcosimRun) -> None:
     """No libcosim algorithm closes the loop without the delay: the same system, Gauss-Seidel in
     `cosim run`, moves differently (measured: 8.7 mm at most on paper)."""
-    arrays, _ = cosim_run(sc.load("paper", list(NOISELESS)), one_sample_late=False)
-    assert np.max(np.abs(paper_run.position - arrays["position_true"])) > 1e-3
+    arrays, _ = cosim_run(sc.load("paper"), one_sample_late=False)
+    assert np.max(np.abs(noisy_paper_run.position - arrays["position_true"])) > 1e-3
 
 
 def test_an_fmu_failing_in_initialization_is_a_one_line_error(
@@ -290,11 +363,6 @@ def test_an_fmu_failing_in_initialization_is_a_one_line_error(
 
 
 # --- bad input ---------------------------------------------------------------------------------
-
-
-def test_noise_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
-    with pytest.raises(SspError, match=r"^noise.std = 5e-07: the exported system has no measurement noise, expected 0"):
-        write_ssp(plant_fmu, paper_controller, sc.load("paper"), tmp_path / "x.ssp")
 
 
 def test_an_fmi3_plant_is_refused(paper_controller: Path, tmp_path: Path) -> None:
