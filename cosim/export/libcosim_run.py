@@ -33,6 +33,7 @@ from cosim.export.ssp import CONTROLLER, NS, PLANT, SCENARIO_ENTRY, SSD_ENTRY
 __all__ = ["LibcosimError", "LibcosimMissing", "LibcosimRun", "run_ssp"]
 
 LIBCOSIMPY = "libcosimpy==0.0.6"
+LOG_LEVELS = ("TRACE", "DEBUG", "INFO", "WARNING", "ERROR", "FATAL")  # libcosimpy's CosimLogLevel
 _REAL_OUTPUTS = ("current",)
 _INTEGER_OUTPUTS = ("horizon", "k_star", "status")
 
@@ -110,6 +111,8 @@ def run_ssp(ssp: Path, *, isolated: bool = True, log_level: str = "ERROR") -> Li
     child process (libcosim 0.11 ends its process with std::terminate when an FMU fails during
     initialization); its failure is a LibcosimError naming libcosim's message."""
     _libcosimpy()
+    if log_level not in LOG_LEVELS:
+        raise InputError(f"log_level = {log_level!r}: expected one of {', '.join(LOG_LEVELS)}")
     ssp = Path(ssp)
     exp = _experiment(ssp)
     if not isolated:

@@ -28,6 +28,7 @@ import controller as ctl
 import models
 from cosim import master
 from cosim import scenario as sc
+from cosim.errors import InputError
 from cosim.export import ssp as ssp_mod
 from cosim.export.libcosim_run import LibcosimError, LibcosimMissing, LibcosimRun, run_ssp
 from cosim.export.ssp import NS, SspError, move_events, write_ssp
@@ -318,16 +319,23 @@ def c_controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
 @pytest.mark.parametrize(
     ("name", "overrides", "current_tol"),
-    [("paper", (), CURRENT_TOL_NOISE), ("motor", (), CURRENT_TOL_NOISE), ("motor", NOISELESS, CURRENT_TOL)],
-    ids=["paper", "motor", "motor-noiseless"],
+    [
+        ("paper", (), CURRENT_TOL_NOISE),
+        ("motor", (), CURRENT_TOL_NOISE),
+        ("motor", NOISELESS, CURRENT_TOL),
+        ("flexible", (), CURRENT_TOL_NOISE),
+    ],
+    ids=["paper", "motor", "motor-noiseless", "flexible"],
 )
 def test_the_c_controller_fmu_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
-    name: str, overrides: tuple[str, ...], current_tol: float, c_controller_fmu: Any, plant_fmu: Path, tmp_path: Path
+    name: str, overrides: tuple[str, ...], current_tol: float, c_controller_fmu: Any, tmp_path: Path
 ) -> None:
-    """The exported C controller FMU (offset-free EOMPC) and the plant, from the .ssp, in libcosim."""
+    """The exported C controller FMU (offset-free EOMPC) and the plant, from the .ssp, in libcosim
+    (flexible: the flexible axis, its own variable names)."""
     _libcosimpy()
     scenario = sc.load(name, list(overrides))
-    run = run_ssp(write_ssp(plant_fmu, c_controller_fmu(name), scenario, tmp_path / f"{name}.ssp"))
+    plant = models.ensure_fmu(scenario.builtin_plant, 2)
+    run = run_ssp(write_ssp(plant, c_controller_fmu(name), scenario, tmp_path / f"{name}.ssp"))
     arrays, computed = cosim_run(scenario, one_sample_late=True)
     _check_equal(run, arrays, computed, current_tol)
 
@@ -403,3 +411,17 @@ def test_without_libcosimpy_the_run_says_how_to_install_it(paper_ssp: Path, monk
         LibcosimMissing, match=r"^libcosimpy is not installed: expected `pip install libcosimpy==0.0.6`$"
     ):
         run_ssp(paper_ssp)
+
+
+def test_a_file_that_is_not_an_exported_system_is_refused(plant_fmu: Path) -> None:
+    _libcosimpy()
+    with pytest.raises(InputError, match=r"^'.*linear_motor.fmu': not an exported system \(.*\); expected an .ssp"):
+        run_ssp(plant_fmu)  # a zip, but no SystemStructure.ssd
+
+
+def test_an_unknown_log_level_is_refused(paper_ssp: Path) -> None:
+    _libcosimpy()
+    with pytest.raises(
+        InputError, match=r"^log_level = 'LOUD': expected one of TRACE, DEBUG, INFO, WARNING, ERROR, FATAL$"
+    ):
+        run_ssp(paper_ssp, log_level="LOUD")
