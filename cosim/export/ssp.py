@@ -71,6 +71,7 @@ CONTROLLER = "controller"
 PLANT_ENTRY = "resources/plant.fmu"
 CONTROLLER_ENTRY = "resources/controller.fmu"
 SCENARIO_ENTRY = "resources/scenario.json"
+CONTROLLER_RESOURCE = "resources/controller.json"  # in the controller FMU: the kind it was exported for
 
 # The controller FMU's variables this system uses, with their SSP connector types.
 CONTROLLER_INPUTS = {"position_measured": "Real", "target": "Real", "motion_time": "Real", "move_request": "Integer"}
@@ -148,6 +149,7 @@ def write_ssp(
     _require(plant_vars, "plant FMU", {v.input: ("input", ("Real",)), v.position: ("output", ("Real",))})
     _require(controller_vars, "controller FMU", _controller_roles())
     _check_controller_dt(controller_vars, dt)
+    _check_controller_kind(Path(controller_fmu), scenario.controller_for(kind).kind)
     events = move_events(tuple(ctl.Move(m.time, m.target, m.motion_time) for m in scenario.moves), dt, steps)
     noise = measurement_noise(scenario, steps)
     system = _System(
@@ -224,6 +226,19 @@ def _check_controller_dt(variables: dict[str, Any], dt: float) -> None:
     var = variables.get("sample_time")
     if var is not None and var.start is not None and abs(float(var.start) - dt) > 1e-12:
         raise SspError(f"controller FMU dt = {float(var.start)!r} s: expected the scenario's sample time {dt!r} s")
+
+
+def _check_controller_kind(path: Path, kind: str) -> None:
+    """The kind the controller FMU says it runs (`cosim export`'s resources/controller.json), where it says one."""
+    with zipfile.ZipFile(path) as z:
+        if CONTROLLER_RESOURCE not in z.namelist():
+            return
+        try:
+            said = json.loads(z.read(CONTROLLER_RESOURCE)).get("kind")
+        except (ValueError, AttributeError):
+            return
+    if isinstance(said, str) and said != kind:
+        raise SspError(f"controller FMU runs the {said!r} controller: expected the scenario's {kind!r}")
 
 
 def _parameters(variables: dict[str, Any], values: dict[str, Any], where: str) -> list[tuple[str, str, Any]]:

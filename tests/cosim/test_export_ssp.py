@@ -386,6 +386,14 @@ def test_a_controller_fmu_without_the_interface_is_refused(plant_fmu: Path, tmp_
         write_ssp(plant_fmu, plant_fmu, sc.load("paper", list(NOISELESS)), tmp_path / "x.ssp")
 
 
+def test_a_controller_fmu_of_another_kind_is_refused(plant_fmu: Path, tmp_path: Path) -> None:
+    controller = build_python_controller(tmp_path, "paper", (), "eompc")
+    with pytest.raises(
+        SspError, match=r"^controller FMU runs the 'eompc' controller: expected the scenario's 'offset-free-eompc'$"
+    ):
+        write_ssp(plant_fmu, controller, sc.load("paper"), tmp_path / "x.ssp")
+
+
 def test_an_unknown_plant_parameter_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
     scenario = sc.load("paper", list(NOISELESS))
     scenario = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, parameters={"mas": 5.0}))
