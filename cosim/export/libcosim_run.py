@@ -2,8 +2,8 @@
 through libcosimpy: the second master, outside this project's loop.
 
 libcosim loads the .ssp archive itself (the SSD's components, connections, parameter values and its
-fixed-step algorithm); the moves come from the archive's libcosim scenario file, applied by its
-scenario manager. libcosim's fixed-step algorithm is Jacobi: every FMU steps over [t_k, t_k+1] with
+fixed-step algorithm); the moves and the measurement noise come from the archive's libcosim scenario
+file, applied by its scenario manager. libcosim's fixed-step algorithm is Jacobi: every FMU steps over [t_k, t_k+1] with
 the inputs transferred at t_k, then the outputs are transferred (read from its
 src/cosim/algorithm/fixed_step_algorithm.cpp: a connection is transferred when the step counter is a
 multiple of the lowest common multiple of both ends' decimation factors, so no choice of step sizes
@@ -106,7 +106,7 @@ def _experiment(ssp: Path) -> _Experiment:
 
 
 def run_ssp(ssp: Path, *, isolated: bool = True, log_level: str = "ERROR") -> LibcosimRun:
-    """Run the exported system `ssp` in libcosim from t = 0 to its stop time, its moves applied by
+    """Run the exported system `ssp` in libcosim from t = 0 to its stop time, its moves and noise applied by
     libcosim's scenario manager; the plant's and controller's values per sample. `isolated`: in a
     child process (libcosim 0.11 ends its process with std::terminate when an FMU fails during
     initialization); its failure is a LibcosimError naming libcosim's message."""
@@ -153,10 +153,10 @@ def _run_here(ssp: Path, exp: _Experiment, log_level: str) -> LibcosimRun:
     log_output_level(getattr(CosimLogLevel, log_level))
     ex = _call("loading the system", lambda: execution.CosimExecution.from_ssp_file(str(ssp)))
     with tempfile.TemporaryDirectory() as tmp:
-        moves = Path(tmp) / "scenario.json"
+        inputs = Path(tmp) / "scenario.json"
         with zipfile.ZipFile(ssp) as z:
-            moves.write_bytes(z.read(SCENARIO_ENTRY))
-        return _simulate(ex, moves, exp)
+            inputs.write_bytes(z.read(SCENARIO_ENTRY))
+        return _simulate(ex, inputs, exp)
 
 
 def main(argv: list[str]) -> int:
@@ -171,7 +171,7 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-def _simulate(ex: Any, moves: Path, exp: _Experiment) -> LibcosimRun:
+def _simulate(ex: Any, inputs: Path, exp: _Experiment) -> LibcosimRun:
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -182,7 +182,7 @@ def _simulate(ex: Any, moves: Path, exp: _Experiment) -> LibcosimRun:
         observer.start_time_series(index, ref, kind)
     manager = CosimManipulator.create_scenario_manager()
     ex.add_manipulator(manager)
-    if not ex.load_scenario(manager, str(moves)):
+    if not ex.load_scenario(manager, str(inputs)):
         raise LibcosimError(f"libcosim could not load the scenario {SCENARIO_ENTRY}: {_last_error()}")
     if not ex.simulate_until(exp.steps * exp.dt_ns):
         raise LibcosimError(f"libcosim failed at t = {ex.status().current_time * 1e-9:g} s: {_last_error()}")
@@ -222,7 +222,8 @@ def _series(ex: Any, exp: _Experiment) -> dict[str, tuple[int, int, Any]]:
 def _samples(observer: Any, index: int, ref: int, kind: Any, first: int, count: int) -> list[Any]:
     """The values of steps first .. first+count-1 (step 0: after initialization) of one observed
     variable. libcosimpy 0.0.6 trims its answer by the number of step numbers 0 in it (unfilled
-    entries and step 0 alike): one entry more is asked for, and the steps returned are checked."""
+    entries and step 0 alike), and its sample_count is a range of steps: one step more is asked for,
+    and the steps returned are checked."""
     from libcosimpy.CosimEnums import CosimVariableType
 
     read = observer.time_series_real_samples if kind == CosimVariableType.REAL else observer.time_series_integer_samples

@@ -16,7 +16,7 @@
   initialization) and its measurement noise n_k (`cosim run`'s sequence: n_0 is the offset of a
   linear transformation on the measurement's connection, present in initialization, and from
   sample k >= 1 on a bias n_k - n_0 on ``position_measured``, so the controller measures
-  y_k + n_0 + (n_k - n_0): `cosim run`'s y_k + n_k to a rounding, about 1e-22 m).
+  (y_k + n_0) + (n_k - n_0): `cosim run`'s y_k + n_k to a rounding at the ulp of y, ~1e-17 m).
 
 Timing: libcosim's fixed-step algorithm is Jacobi (both FMUs step over the same interval, then the
 outputs are transferred), so the controller computes u_k from y_k at the start of its step
