@@ -150,3 +150,19 @@ def test_a_plant_fmu_is_not_a_controller_fmu():
     plant = models.ensure_fmu("linear_motor", 2)
     with pytest.raises(FmuFileError, match="linear_motor.fmu is not a controller FMU of `cosim export`"):
         read_info(plant)
+
+
+def test_a_controller_of_two_inputs_or_outputs_is_refused_in_one_line(tmp_path):
+    from export_fmu_builds import exported
+
+    from cosim.export.fmu import build_controller_fmu
+    from models.errors import BuildError
+
+    mimo = dataclasses.replace(exported("paper", "eompc"), m=2)
+    with pytest.raises(BuildError) as error:
+        build_controller_fmu(mimo, 2, tmp_path / "mimo.fmu")
+    assert str(error.value) == (
+        "the controller FMU is single-input single-output: expected m = p = 1 but the eompc controller of paper "
+        "has m = 2, p = 1"
+    )
+    assert not list(tmp_path.iterdir())
