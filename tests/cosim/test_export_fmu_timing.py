@@ -5,15 +5,23 @@ grid (shifted by sample_offset), outputs held in between, a reset starting over.
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import tempfile
 
 import pytest
 from export_fmu_builds import controller_fmu
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi1 import FMICallException, calloc, free
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 from fmpy.fmi3 import FMU3Slave
+from fmpy.logging import addLoggerProxy
 
 DT = 0.01
 
@@ -29,7 +37,17 @@ class Controller:
         slave = FMU2Slave if version == 2 else FMU3Slave
         self.fmu = slave(guid=md.guid, unzipDirectory=self.unzipped, modelIdentifier=md.coSimulation.modelIdentifier)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.fmu.instantiate()
+        self.messages: list[str] = []
+        if version == 2:
+            callbacks = fmi2CallbackFunctions()
+            callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: self.messages.append(msg))
+            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(ctypes.byref(callbacks))
+            self.callbacks = callbacks  # alive as long as the instance
+            self.fmu.instantiate(callbacks=callbacks)
+        else:
+            self.fmu.instantiate(logMessage=lambda env, status, cat, msg: self.messages.append(msg))
         self.initialise(start, sample_offset)
 
     def initialise(self, start: float, sample_offset: float = 0.0) -> None:
@@ -127,6 +145,8 @@ def test_sample_offset_moves_the_grid(version):
         assert c.outputs()[3] == 59
         with pytest.raises(FMICallException, match="DoStep failed with status 3"):
             c.step(2.5 * DT, 0.7 * DT)  # not dt / n
+        message = c.messages[-1].decode() if isinstance(c.messages[-1], bytes) else c.messages[-1]
+        assert "DoStep(t = 0.025, h = 0.0069999999999999993): the step size must be the controller's sample" in message
     finally:
         c.close()
 
