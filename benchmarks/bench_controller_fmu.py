@@ -45,26 +45,19 @@ def report(label: str, values: list[float]) -> None:
     )
 
 
-def plant_alone(s: scenario.Scenario, result: master.RunResult) -> tuple[float, float, float]:
-    """Median wall time [s] of the plant FMU's read, set-input and doStep per sample, driven by the
-    currents of `result` (the same trajectory, without any controller)."""
+def plant_alone(s: scenario.Scenario, result: master.RunResult) -> float:
+    """Wall time [s] a sample of the plant FMU alone (read, set the current, doStep), driven by the
+    currents of `result`: the same trajectory, no controller."""
     prepared = master.prepare(s, logs=[])
     path, mapping, parameters = prepared.plant
-    clock = time.perf_counter
-    reads, sets, steps = [], [], []
+    dt, currents = prepared.controller.dt, result.arrays["current"].tolist()
     with fmu_mod.Plant(path, mapping, parameters) as plant:
-        for u in result.arrays["current"].tolist():
-            a = clock()
+        start = time.perf_counter()
+        for u in currents:
             plant.read()
-            b = clock()
             plant.set_input(u)
-            c = clock()
-            plant.step(prepared.controller.dt)
-            d = clock()
-            reads.append(b - a)
-            sets.append(c - b)
-            steps.append(d - c)
-    return statistics.median(reads), statistics.median(sets), statistics.median(steps)
+            plant.step(dt)
+        return (time.perf_counter() - start) / len(currents)
 
 
 def main() -> None:
@@ -90,17 +83,14 @@ def main() -> None:
         for version, values in exported.items():
             report(f"controller FMU (FMI {version}.0)", values)
         assert last is not None
-        summary = last.summary
-        per_sample = summary.wall_time_s / summary.steps
-        read, put, step = plant_alone(s, last)
-        controller = summary.controller_time_s.median
-        rest = per_sample - read - put - step - controller
-        print(f"one sample with the controller FMU (FMI 3.0, last run): {per_sample * 1e6:.1f} us")
-        print(f"  plant FMU: read {read * 1e6:.2f} us, set {put * 1e6:.2f} us, doStep {step * 1e6:.2f} us")
-        print(f"  controller FMU (set, doStep, get): median {controller * 1e6:.2f} us")
-        print(f"  rest of the loop (arrays, reference, timing): {rest * 1e6:.2f} us")
-        best = s.controller.model.dt / (read + put + step + controller)
-        print(f"  real-time factor with no loop overhead at all: {best:.0f} (the aim: 2000)")
+        per_sample = statistics.median(1.0 / f for f in exported[3]) * s.controller.model.dt
+        plant = statistics.median(plant_alone(s, last) for _ in range(args.repeats))
+        controller = last.summary.controller_time_s.median
+        print(f"one sample with the controller FMU (FMI 3.0, median run): {per_sample * 1e6:.1f} us")
+        print(f"  plant FMU alone (read, set the current, doStep; same trajectory): {plant * 1e6:.2f} us")
+        print(f"  controller FMU (set, doStep, get), median: {controller * 1e6:.2f} us")
+        print(f"  rest of the loop (arrays, timing): {(per_sample - plant - controller) * 1e6:.2f} us")
+        print(f"  real-time factor of the plant FMU alone: {s.controller.model.dt / plant:.0f} (the aim: 2000)")
 
 
 if __name__ == "__main__":
