@@ -53,8 +53,8 @@ STATUS_TEXT = {  # enum eompc_status / eompc_error of eompc.h, as the Python con
     4: "fallback: no feasible N <= N_max, least-violation plan",
     5: "fallback: bounds cannot be met, least-overshoot plan at N_max",
     6: "fallback: bounds cannot be met, clipped least-norm plan at N_max",
-    -1: "error: a NaN or infinite input, or K* < 0",
-    -2: "error: a NULL controller or argument",
+    -1: "error: a NaN or infinite input, or k_star < 0",
+    -2: "error: a NULL argument",
     -3: "error: a QP could not be set up",
 }
 _INPUTS = ("position_measured", "target", "motion_time")

@@ -166,3 +166,33 @@ def test_a_controller_of_two_inputs_or_outputs_is_refused_in_one_line(tmp_path):
         "has m = 2, p = 1"
     )
     assert not list(tmp_path.iterdir())
+
+
+def test_a_controller_fmu_run_writes_the_logs_of_a_python_run(tmp_path):
+    from cosim.recorders import read_mcap, read_mcap_summary, read_rrd
+
+    s = scenario("paper")
+    fmu = controller_fmu("paper", "offset-free-eompc", 3)
+    python = master.run(s, logs=["rrd", "mcap"], out=tmp_path / "python")
+    exported = master.run(s, controller_fmu=fmu, logs=["rrd", "mcap"], out=tmp_path / "fmu")
+    for read, kind in ((read_mcap, "mcap"), (read_rrd, "rrd")):
+        a, b = read(Path(python.summary.logs[kind])), read(Path(exported.summary.logs[kind]))
+        assert set(a) == set(b)
+        for name in set(a) - {"solve_time_s"}:
+            assert a[name].shape == b[name].shape == (250,), (kind, name)
+            assert np.allclose(a[name], b[name], rtol=0, atol=1e-9, equal_nan=True), (kind, name)
+    logged = read_mcap_summary(Path(exported.summary.logs["mcap"]))
+    assert logged["summary"]["controller_fmu"] == str(fmu) and logged["error"] is None
+
+
+def test_the_logged_status_texts_are_the_c_steps_own():
+    from export_fmu_builds import exported
+
+    from cosim.controller_fmu import STATUS_TEXT
+    from cosim.export.binding import CStep
+
+    step = CStep(exported("paper", "eompc"))
+    try:
+        assert {s: step.status_text(s) for s in range(-3, 7)} == STATUS_TEXT
+    finally:
+        step.close()
