@@ -16,9 +16,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
-from .estimator import design_estimator
+from .estimator import design_estimator, with_known_inputs
 from .friction import FrictionModel
-from .model import LTIModel, as_matrix, augment
+from .model import LTIModel, as_matrix, augment, with_input_delay
 from .mpc import OffsetFreeMPCPlanner
 from .plan import Planner, PlannerSetup
 from .prediction import Bounds, Layout
@@ -91,7 +91,9 @@ def resolve_bounds(model: LTIModel, s: ControllerSettings) -> Bounds:
     m, n, p = model.m, model.n, model.p
     E = np.eye(m) if s.E is None else as_matrix("E", s.E, (None, m))
     e_is_identity = E.shape == (m, m) and np.array_equal(E, np.eye(m))
-    F = None if s.F is None else as_matrix("F", s.F, (None, n))
+    F = None if s.F is None else as_matrix("F", s.F, (None, n - s.input_delay * m))
+    if F is not None and s.input_delay:  # the bounds are on the plant's states, not the inputs in flight
+        F = np.hstack([F, np.zeros((F.shape[0], n - F.shape[1]))])
     qy = p if F is None else F.shape[0]
     return Bounds(
         E=E,
@@ -112,12 +114,27 @@ class Controller:
     """
 
     def __init__(self, kind: str, model: LTIModel, settings: ControllerSettings) -> None:
+        self.plant_model = model
+        model = with_input_delay(model, settings.input_delay)  # the model the controller plans with
         self.kind, self.model, self.settings = kind, model, settings
         self.dt, self.n_max = model.dt, settings.n_max
         offset_free = kind != "eompc"
-        aug = augment(model, settings.bd, settings.cd, disturbance=offset_free)
+        in_flight = model.n - self.plant_model.n
+        # an explicit bd acts on the plant's states; the default input disturbance enters with the input,
+        # through the delay (with a disturbance on the plant's states instead, the default motor hunted
+        # at 6 um RMS with the delay; through it, 0.29 um)
+        bd = settings.bd
+        if bd is not None and in_flight:
+            plant_bd = as_matrix("bd", bd, (self.plant_model.n, None))
+            bd = np.vstack([plant_bd, np.zeros((in_flight, plant_bd.shape[1]))])
+        aug = augment(model, bd, settings.cd, disturbance=offset_free)
         self.aug = aug
-        est = design_estimator(aug, settings.estimator, allow_bandwidth_fallback=not offset_free)
+        if in_flight:  # designed without the delay: the inputs in flight are known states
+            undelayed = augment(self.plant_model, settings.bd, settings.cd, disturbance=offset_free)
+            est = design_estimator(undelayed, settings.estimator, allow_bandwidth_fallback=not offset_free)
+            est = with_known_inputs(est, aug, self.plant_model.n, in_flight)
+        else:
+            est = design_estimator(aug, settings.estimator, allow_bandwidth_fallback=not offset_free)
         self.estimator = est
         self.estimator_poles = est.poles
         self.estimator_source = est.source
@@ -152,7 +169,8 @@ class Controller:
         self._slices = (layout.sl_y, layout.sl_r, layout.sl_u)
         self._sizes = (layout.na, model.n, model.m, model.p)
         self._plan_size = setup.plan_size
-        self.friction = _friction_model(kind, model, aug.nd, settings)
+        self.friction = _friction_model(kind, self.plant_model, model, aug.nd, settings)
+        self._in_flight = in_flight
         self.reset(np.zeros(model.p))
 
     def reset(self, y0: ArrayLike) -> None:
@@ -181,8 +199,13 @@ class Controller:
         sample[sl_r] = reference.y_ref
         friction = self.friction
         if friction is not None:
-            sample[sl_u] += friction.known  # the input the model saw: u_prev plus the known friction
+            if self._in_flight:  # the friction acts on the plant now, not through the delayed input
+                sample[n] += friction.known
+            else:
+                sample[sl_u] += friction.known  # the input the model saw: u_prev plus the known friction
         x_hat = self._estimate @ sample
+        if friction is not None and self._in_flight:
+            x_hat[n] -= friction.known
         sample[:na] = x_hat
         u_hold = None
         if friction is not None:
@@ -215,8 +238,11 @@ class Controller:
         )
 
 
-def _friction_model(kind: str, model: LTIModel, nd: int, settings: ControllerSettings) -> FrictionModel | None:
-    """The friction model of ``settings.friction_coulomb`` (offset-free kinds, input disturbance, SISO)."""
+def _friction_model(
+    kind: str, plant: LTIModel, model: LTIModel, nd: int, settings: ControllerSettings
+) -> FrictionModel | None:
+    """The friction model of ``settings.friction_coulomb`` (offset-free kinds, input disturbance, SISO);
+    ``model`` is ``plant`` with its inputs in flight (``input_delay``)."""
     if not settings.friction_coulomb or kind == "eompc":
         return None
     if model.m != 1 or model.p != 1 or nd != 1 or settings.bd is not None:
@@ -224,10 +250,10 @@ def _friction_model(kind: str, model: LTIModel, nd: int, settings: ControllerSet
             "friction_coulomb: expected a single-input single-output model with the input disturbance "
             f"(bd unset) but found m = {model.m}, p = {model.p}, bd = {settings.bd!r}"
         )
-    # on x~ = [x; d]: the estimated output C x (Cd = 0 unless set) and velocity C (A - I) x / dt
+    # on x~ = [x; in flight; d]: the estimated output C x (Cd = 0 unless set) and velocity C (A - I) x / dt
     rows = np.zeros((2, model.n + nd))
     rows[0] = augment(model, settings.bd, settings.cd, disturbance=True).C[0]
-    rows[1, : model.n] = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
+    rows[1, : plant.n] = (plant.C @ (plant.A - np.eye(plant.n)))[0] / plant.dt
     return FrictionModel(
         float(settings.friction_coulomb),
         float(settings.friction_hold_band),

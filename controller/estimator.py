@@ -33,6 +33,7 @@ __all__ = [
     "predictor_to_filter",
     "Estimator",
     "design_estimator",
+    "with_known_inputs",
 ]
 
 PAPER_ESTIMATOR_GAIN = np.array([76.75, 47.40, 541.07])
@@ -190,3 +191,22 @@ def design_estimator(aug: AugmentedModel, settings: EstimatorSettings, *, allow_
     for arr in (L, poles):
         arr.setflags(write=False)
     return Estimator(A=A, B=B, C=C, L=L, poles=poles, source=label)
+
+
+def with_known_inputs(est: Estimator, aug: AugmentedModel, n: int, in_flight: int) -> Estimator:
+    """The estimator ``est`` of a model without input delay, for ``aug``, the same model with
+    ``in_flight`` input values in flight as states after its ``n`` plant states
+    (:func:`controller.model.with_input_delay`). Those states carry the inputs the controller itself
+    applied, so they get no correction (zero rows of the gain); the other rows are ``est``'s. With a
+    disturbance on the plant's states the error dynamics would be ``est``'s plus poles at 0; the
+    default input disturbance enters through the delay, which moves them (the poles are recomputed and
+    reported)."""
+    L = np.zeros((aug.A.shape[0], est.L.shape[1]))
+    L[:n], L[n + in_flight :] = est.L[:n], est.L[n:]
+    M = (np.eye(L.shape[0]) - L @ aug.C) @ aug.A
+    eigenvalues = np.linalg.eigvals(M)
+    poles = eigenvalues[np.lexsort((eigenvalues.imag, np.angle(eigenvalues)))]
+    for arr in (L, poles):
+        arr.setflags(write=False)
+    source = f"{est.source}, {in_flight} input(s) in flight known"
+    return Estimator(A=aug.A, B=aug.B, C=aug.C, L=L, poles=poles, source=source)

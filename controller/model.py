@@ -22,6 +22,7 @@ __all__ = [
     "augment",
     "as_matrix",
     "observability_matrix",
+    "with_input_delay",
 ]
 
 
@@ -61,6 +62,22 @@ def observability_matrix(A: NDArray[np.float64], C: NDArray[np.float64]) -> NDAr
     for _ in range(n - 1):
         rows.append(rows[-1] @ A)
     return np.vstack(rows)
+
+
+def with_input_delay(model: LTIModel, samples: int) -> LTIModel:
+    """``model`` whose input reaches it ``samples`` samples late, as an LTI model of its own: the inputs
+    in flight are states, x~ = [x; u_(k-d); ..; u_(k-1)], x~+ = [A x + B u_(k-d); u_(k-d+1); ..; u_k]."""
+    if samples == 0:
+        return model
+    n, m, d = model.n, model.m, samples
+    A = np.zeros((n + d * m, n + d * m))
+    A[:n, :n], A[:n, n : n + m] = model.A, model.B
+    for i in range(d - 1):  # each input in flight moves one slot on
+        A[n + i * m : n + (i + 1) * m, n + (i + 1) * m : n + (i + 2) * m] = np.eye(m)
+    B = np.zeros((n + d * m, m))
+    B[n + (d - 1) * m :] = np.eye(m)
+    C = np.hstack([model.C, np.zeros((model.p, d * m))])
+    return LTIModel(A, B, C, model.D, dt=model.dt)
 
 
 @dataclass(frozen=True, eq=False, init=False)

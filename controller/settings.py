@@ -27,6 +27,9 @@ GAIN_FORMS = ("predictor", "filter")
 """``"predictor"``: poles of A~ - L C~ (the paper's L); ``"filter"``: the gain of the correction step
 Eq. (4), poles of (I - L C~) A~. The two are related by L_filter = inv(A~) L_predictor."""
 
+MAX_INPUT_DELAY = 10
+"""The longest input delay a controller models, in samples."""
+
 ARRAY = "array"
 """In a ``TOML_TYPES`` table: a number, a list of numbers or a list of equal-length rows (a matrix)."""
 
@@ -208,6 +211,7 @@ class ControllerSettings:
         "friction_coulomb": ARRAY,
         "friction_hold_band": ARRAY,
         "friction_rest_velocity": ARRAY,
+        "input_delay": int,
     }
     """As :attr:`EstimatorSettings.TOML_TYPES`; ``estimator`` is a sub-table."""
 
@@ -271,11 +275,20 @@ class ControllerSettings:
     friction_rest_velocity: Any = 1.0e-3
     """With ``friction_coulomb``: estimated speed (output units/s) below which the carriage is at rest."""
 
+    input_delay: int = 0
+    """Samples from a computed input to the plant: 0 when the input computed from y_k acts over
+    [t_k, t_k+1] (``cosim run``); 1 for a drive that applies it at t_k+1, or a parallel (Jacobi)
+    co-simulation master such as libcosim. The controller then plans with the model's input delayed
+    (:func:`controller.model.with_input_delay`: the inputs in flight become states it knows)."""
+
     def __post_init__(self) -> None:
         for name in ("n_max", "n_min"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise SettingsError(f"{name}: expected a positive integer number of samples but found {v!r}")
+        v = self.input_delay
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= MAX_INPUT_DELAY:
+            raise SettingsError(f"input_delay: expected 0 to {MAX_INPUT_DELAY} samples but found {v!r}")
         if self.n_min > self.n_max:
             raise SettingsError(f"n_min: expected at most n_max = {self.n_max} but found {self.n_min}")
         for lo_name, hi_name in (("u_min", "u_max"), ("y_min", "y_max")):

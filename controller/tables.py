@@ -96,6 +96,7 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
     arrays.update(_fallback_parts(planner))
     sizes = dict(n=n, nd=nd, na=na, m=m, p=p, nv=nv, qu=qu, qy=qy, nb=nb, n_min=n_min, n_max=n_max)
     sizes["has_f"] = int(bounds.F is not None)
+    sizes["in_flight"] = ctrl.model.n - ctrl.plant_model.n  # inputs in flight (input_delay)
     scalars = dict(dt=ctrl.dt, feas_tol=qp.FEAS_TOL, daqp_primal_tol=qp.DAQP_PRIMAL_TOL)
     scalars["daqp_iter_limit"] = float(qp.DAQP_ITER_LIMIT)
     scalars["fallback_scale"] = float(planner._fallback._scale)

@@ -24,6 +24,7 @@ import controller as ctl
 from cosim import controller_fmu as ctrl_fmu
 from cosim import fmu as fmu_mod
 from cosim import interrupts
+from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
 from cosim.interrupts import StopRequest as _StopRequest
 from cosim.pacing import Pacer
@@ -42,6 +43,7 @@ _ARRAYS = (
     "position_measured",
     "position_true",
     "current",
+    "current_computed",
     "disturbance_acting",
     "disturbance_estimate",
     "horizon",
@@ -114,6 +116,7 @@ def run(
     isolated: bool = False,
     realtime: float | None = None,
     controller_fmu: Path | None = None,
+    actuation_delay: int = 0,
 ) -> RunResult:
     """Run one co-simulation. `logs`: which of "rrd", "mcap" (and "live") to write (None: as the
     scenario says). With a `session`, the FMU instance and the prepared controller are reused from
@@ -121,7 +124,8 @@ def run(
     session), so that an FMU crashing it is a RunFailed naming the FMU and the time, its logs
     repaired. `realtime`: pace the loop at that factor of real time (`cosim.pacing`; None: as fast as
     it goes). `controller_fmu`: step this controller FMU (`cosim export`) instead of the Python
-    controller (not with a session)."""
+    controller (not with a session). `actuation_delay`: the plant gets the current computed that many
+    samples earlier (`cosim.actuation`; 1 is the loop of a parallel (Jacobi) master such as libcosim)."""
     if controller_fmu is not None and session is not None:
         raise ValueError("run: a controller FMU cannot run in a session")
     if isolated and session is None:
@@ -138,6 +142,7 @@ def run(
                 allocate=shared.allocate,
                 realtime=realtime,
                 controller_fmu=controller_fmu,
+                actuation_delay=actuation_delay,
             )
             return result(prepared, supervise.execute(prepared, progress))
     prepared = prepare(
@@ -149,6 +154,7 @@ def run(
         session=session,
         realtime=realtime,
         controller_fmu=controller_fmu,
+        actuation_delay=actuation_delay,
     )
     return result(prepared, execute(prepared, progress, session))
 
@@ -190,6 +196,7 @@ class Prepared:
     summary: SummaryInputs
     plant: tuple[Path, fmu_mod.Mapping, dict[str, Any]]  # the FMU, its variables, its parameters
     realtime: float | None = None  # pace the loop at this factor of real time; None: as fast as it goes
+    actuation_delay: int = 0  # samples between a computed current and the plant's (cosim.actuation)
 
 
 _Prepared = Prepared  # the loop's name for it
@@ -213,6 +220,7 @@ def prepare(
     out: Path | None = None,
     realtime: float | None = None,
     controller_fmu: Path | None = None,
+    actuation_delay: int = 0,
 ) -> Prepared:
     """Everything before the FMU is opened: the controller, the FMU path, the logs' names, the arrays
     (from `allocate(steps)`); an error here leaves nothing behind."""
@@ -254,9 +262,11 @@ def prepare(
             rms_window=scenario.summary.rms_window,
             logs=log_paths,
             controller_fmu=None if controller_fmu is None else str(controller_fmu),
+            actuation_delay=actuation_delay,
         ),
         plant=(path, mapping, dict(scenario.plant.parameters)),
         realtime=realtime,
+        actuation_delay=actuation_delay,
     )
 
 
@@ -380,6 +390,7 @@ def _loop(
     controller.reset(y0)
     every = max(1, steps // 100)
     clock = time.perf_counter
+    delayed = ActuationDelay(run.actuation_delay)
     for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
@@ -390,7 +401,8 @@ def _loop(
         tic = clock()
         step = controller.step(y, ref)
         elapsed = clock() - tic
-        u = float(step.u[0])
+        computed = float(step.u[0])
+        u = delayed(computed)
         plant.set_input(u)
 
         d_hat = float(step.d_hat[0]) if step.d_hat.size else math.nan
@@ -398,6 +410,7 @@ def _loop(
         a["t"][k], a["position_ref"][k], a["position_measured"][k], a["position_true"][k] = t, y_ref, y, out.position
         a["disturbance_acting"][k], a["disturbance_estimate"][k] = out.disturbance, d_hat
         a["horizon"][k], a["k_star"][k], a["qps"][k], a["controller_time_s"][k] = step.n, step.k_star, step.qps, elapsed
+        a["current_computed"][k] = computed
         a["current"][k] = u  # last: a filled `current` marks the sample as done
         if recorders:
             signals = Signals(

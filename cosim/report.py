@@ -53,6 +53,7 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
     rows: list[tuple[str, str]] = [
         ("plant FMU", s.fmu),
         *((("controller FMU", s.controller_fmu),) if s.controller_fmu else ()),
+        *((("actuation delay", f"{s.actuation_delay} samples"),) if s.actuation_delay else ()),
         ("energy sum u^2", f"{s.energy_A2:.2f} A^2"),
         ("RMS error, last window (measured / true)", f"{_um(s.rms_error_m)} / {_um(s.rms_error_true_m)}"),
         ("max |u|", f"{s.max_abs_current_A:.3f} A"),

@@ -81,6 +81,7 @@ class RunSummary:
     error: str | None = None
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
     controller_fmu: str | None = None  # the controller FMU that ran in place of the Python controller
+    actuation_delay: int = 0  # samples between a computed current and the plant's (--actuation-delay)
 
     def to_dict(self) -> dict[str, Any]:
         result = json_safe(asdict(self))
@@ -108,6 +109,7 @@ class SummaryInputs:
     rms_window: float
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
     controller_fmu: str | None = None  # the controller FMU of `cosim run --controller-fmu`
+    actuation_delay: int = 0  # `cosim run --actuation-delay`
 
 
 def summarize(
@@ -153,6 +155,7 @@ def summarize(
         error=error,
         logs=dict(inputs.logs),
         controller_fmu=inputs.controller_fmu,
+        actuation_delay=inputs.actuation_delay,
     )
 
 

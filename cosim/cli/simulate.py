@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from cosim.actuation import MAX_DELAY
 from cosim.cli.common import UsageFailure, load_scenario, progress_bar, progress_enabled
 from cosim.outputs import check_run_logs, log_out, writable_folder
 from cosim.scenario import KINDS, Scenario
@@ -102,6 +103,13 @@ def linger(viewer: LiveViewer, seconds: float | None) -> None:
     metavar="[FACTOR]",
     help="Pace the loop at real time, or FACTOR times it (2: twice as fast); counts deadline misses.",
 )
+@click.option(
+    "--actuation-delay",
+    type=click.IntRange(0, MAX_DELAY),
+    default=0,
+    metavar="SAMPLES",
+    help="Apply each computed current SAMPLES samples late (1: the loop of a parallel master, as libcosim).",
+)
 def run(
     scenario: str,
     kind: str | None,
@@ -119,6 +127,7 @@ def run(
     live: bool,
     live_linger: float | None,
     realtime: float | None,
+    actuation_delay: int,
 ) -> None:
     """Run one co-simulation of SCENARIO (a built-in name or a TOML file; default: motor).
 
@@ -165,6 +174,7 @@ def run(
                 realtime=realtime,
                 isolated=True,
                 controller_fmu=controller_fmu,
+                actuation_delay=actuation_delay,
             )
         summary = replace(result.summary, logs={k: None for k in result.summary.logs}) if no_logs else result.summary
         if json_out:

@@ -120,6 +120,7 @@ def _config(tables: ControllerTables, scenario: str) -> str:
         f"#define EOMPC_N_MIN {s['n_min']}",
         f"#define EOMPC_N_MAX {s['n_max']}",
         f"#define EOMPC_HAS_F {s['has_f']}",
+        f"#define EOMPC_IN_FLIGHT {s['in_flight']} /* inputs in flight (input_delay): states after the plant's */",
         f"#define EOMPC_FRICTION {s['friction']}",
         f"#define EOMPC_DT {c_literal(k['dt'])} /* {k['dt']!r} s */",
         f"#define EOMPC_FEAS_TOL {c_literal(k['feas_tol'])}",

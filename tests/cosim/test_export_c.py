@@ -25,7 +25,7 @@ from cosim.export.generate import CExport, ExportError, export_c
 
 CURRENT_TOL = 1e-9  # A
 KINDS = ("offset-free-eompc", "eompc")
-_EXPORTS: dict[tuple[str, str], CExport] = {}
+_EXPORTS: dict[tuple[str, str, tuple[str, ...]], CExport] = {}
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +33,11 @@ def export_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("exports")
 
 
-def exported(name: str, kind: str, root: Path) -> CExport:
-    key = (name, kind)
+def exported(name: str, kind: str, root: Path, overrides: tuple[str, ...] = ()) -> CExport:
+    key = (name, kind, overrides)
     if key not in _EXPORTS or not _EXPORTS[key].dir.is_dir():
-        _EXPORTS[key] = export_c(sc.load(name), kind, root / f"{name}-{kind}")
+        folder = root / f"{name}-{kind}-{len(_EXPORTS)}"
+        _EXPORTS[key] = export_c(sc.load(name, list(overrides)), kind, folder)
     return _EXPORTS[key]
 
 
@@ -78,6 +79,20 @@ def test_c_step_equals_python_over_closed_loop_runs(name: str, kind: str, export
             assert "optimal" in seen["statuses"]
             if overrides:
                 assert "time-optimal" in seen["statuses"]
+
+
+DELAYED = ("controller.input_delay=1", "controller.by_kind.offset-free-eompc.n_min=6")
+
+
+@pytest.mark.parametrize(("name", "kind"), [("motor", "offset-free-eompc"), ("paper", "eompc")])
+def test_c_step_equals_python_with_the_input_delay_modelled(name: str, kind: str, export_dir: Path) -> None:
+    """input_delay = 1 (the controller of a libcosim system): the input in flight is a state, and the
+    motor's friction acts through the disturbance state; a run with the current applied late."""
+    scenario = sc.load(name, list(DELAYED))
+    with CStep(exported(name, kind, export_dir, DELAYED)) as step:
+        a = master.run(scenario, kind=kind, logs=[], actuation_delay=1).arrays
+        seen = replay(scenario, kind, step, a["position_measured"], a["position_ref"], a["k_star"].astype(int))
+        assert seen["worst"] <= CURRENT_TOL
 
 
 SYNTHETIC = {  # name: (measured positions, set points), K* = 0 throughout

@@ -32,6 +32,7 @@ CONTROLLER = {
     "friction_coulomb": ("0.3", 0.3),
     "friction_hold_band": ("2e-6", 2e-6),
     "friction_rest_velocity": ("5e-4", 5e-4),
+    "input_delay": ("1", 1),
 }
 ESTIMATOR = {
     "bandwidth_hz": ("10.0", 10.0),

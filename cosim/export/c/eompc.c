@@ -519,10 +519,15 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
     if (c == NULL || y == NULL || y_ref == NULL || out == NULL) return EOMPC_ERROR_NULL;
     if (!all_finite(y, EOMPC_P) || !all_finite(y_ref, EOMPC_P) || k_star < 0) return EOMPC_ERROR_INPUT;
     for (i = 0; i < EOMPC_P; ++i) c->sample[SL_Y + i] = y[i], c->sample[SL_R + i] = y_ref[i];
-#if EOMPC_FRICTION
+#if EOMPC_FRICTION && EOMPC_IN_FLIGHT
+    c->sample[EOMPC_NX] += c->fr.known; /* the friction acts on the plant now, not through the delay */
+#elif EOMPC_FRICTION
     c->sample[SL_U] += c->fr.known; /* the input the model saw: u_prev plus the known friction */
 #endif
     for (i = 0; i < NA; ++i) x_hat[i] = dot(eompc_estimate + i * NV, c->sample, NV);
+#if EOMPC_FRICTION && EOMPC_IN_FLIGHT
+    x_hat[EOMPC_NX] -= c->fr.known;
+#endif
     memcpy(c->sample, x_hat, sizeof(x_hat));
     memcpy(v, c->sample, sizeof(v));
 #if EOMPC_FRICTION
