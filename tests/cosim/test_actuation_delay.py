@@ -15,6 +15,7 @@ from cosim.actuation import ActuationDelay
 
 # each scenario's offset-free EOMPC with the delay modelled; N_min one above the scenario's, for the
 # sample the first planned current spends in flight (the motor's N_min 3 then hunts: 69 um RMS)
+RMS_LIMIT = {"paper": 1.0e-6, "motor": 1.0e-6, "flexible": 2.0e-6}  # measured 0.43, 0.29, 1.497 um
 DELAYED = {
     "paper": ["controller.input_delay=1"],
     "motor": ["controller.input_delay=1", "controller.by_kind.offset-free-eompc.n_min=6"],
@@ -43,11 +44,11 @@ def test_the_run_records_what_the_plant_got_and_what_was_computed() -> None:
 
 @pytest.mark.parametrize("name", DELAYED)
 def test_a_controller_that_models_the_delay_keeps_micrometre_accuracy(name: str) -> None:
-    """With the delay modelled: true RMS error over the last 0.5 s within 1.5 um and settled inside
-    2 um; the same delay not modelled leaves tens of micrometres or more (paper 3.4 mm)."""
+    """With the delay modelled: true RMS error over the last 0.5 s within RMS_LIMIT and settled inside
+    2 um; the same delay not modelled leaves ten times that or more (paper 3.4 mm)."""
     modelled = master.run(sc.load(name, DELAYED[name]), logs=[], actuation_delay=1).summary
     unmodelled = master.run(sc.load(name), logs=[], actuation_delay=1).summary
-    assert modelled.rms_error_true_m < 1.5e-6
+    assert modelled.rms_error_true_m < RMS_LIMIT[name]
     assert modelled.moves[0].settling_time_s is not None
     assert unmodelled.rms_error_true_m > 10 * modelled.rms_error_true_m
 
