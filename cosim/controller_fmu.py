@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from controller.reference import TIME_TOLERANCE, Move
+from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
 from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract
 from cosim.signals import Signals
@@ -424,14 +425,16 @@ def loop(
         a["position_true"],
         a["disturbance_acting"],
     )
-    estimate, horizon, k_star, qps, took, current = (
+    estimate, horizon, k_star, qps, took, current, computed = (
         a["disturbance_estimate"],
         a["horizon"],
         a["k_star"],
         a["qps"],
         a["controller_time_s"],
         a["current"],
+        a["current_computed"],
     )
+    delayed = ActuationDelay(run.actuation_delay) if run.actuation_delay else None
     every = max(1, steps // 100)
     clock = time.perf_counter
     for k in range(steps) if pacer is None else pacer.paced(steps):
@@ -443,7 +446,8 @@ def loop(
         tic = clock()
         step(t, y, indices[k], targets[k], motions[k])
         elapsed = clock() - tic
-        u = reals[0]
+        u_k = reals[0]
+        u = u_k if delayed is None else delayed(u_k)
         plant.set_input(u)
         d_hat = math.nan if no_estimate else reals[1]
         times[k], refs[k], measured[k], true[k], acting[k], estimate[k] = (
@@ -454,10 +458,10 @@ def loop(
             out.disturbance,
             d_hat,
         )
-        horizon[k], k_star[k], qps[k], took[k] = ints[0], ints[1], ints[3], elapsed
+        horizon[k], k_star[k], qps[k], took[k], computed[k] = ints[0], ints[1], ints[3], elapsed, u_k
         current[k] = u  # last: a filled `current` marks the sample as done
         if recorders:
-            _record(run, ctrl, recorders, t, y, y_refs[k], out, d_hat, elapsed)
+            _record(run, ctrl, recorders, t, (y, y_refs[k], u), out, d_hat, elapsed)
         plant.step(dt)
         if progress is not None and (k % every == 0 or k == steps - 1):
             progress(k + 1, steps)
@@ -468,13 +472,13 @@ def _record(
     ctrl: ControllerFmu,
     recorders: Sequence[Recorder],
     t: float,
-    y: float,
-    y_ref: float,
+    measured: tuple[float, float, float],  # y, y_ref, the current the plant gets
     out: fmu_mod.Outputs,
     d_hat: float,
     elapsed: float,
 ) -> None:
     reals, ints = ctrl.reals, ctrl.ints
+    y, y_ref, u = measured
     u_plan, y_plan = ctrl.plan()
     u_min, u_max = run.current_bounds
     signals = Signals(
@@ -483,7 +487,7 @@ def _record(
         position_measured=y,
         position_true=out.position,
         velocity=out.velocity,
-        current=reals[0],
+        current=u,
         current_min=u_min,
         current_max=u_max,
         disturbance_acting=out.disturbance,

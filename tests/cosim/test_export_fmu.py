@@ -196,3 +196,14 @@ def test_the_logged_status_texts_are_the_c_steps_own():
         assert {s: step.status_text(s) for s in range(-3, 7)} == STATUS_TEXT
     finally:
         step.close()
+
+
+def test_an_actuation_delay_delays_the_controller_fmu_current_as_the_python_one():
+    s = scenario("paper")
+    python = master.run(s, logs=[], actuation_delay=1)
+    exported = master.run(s, controller_fmu=controller_fmu("paper", "offset-free-eompc", 2), logs=[], actuation_delay=1)
+    _same_plan_choices(python, exported)
+    b = exported.arrays
+    assert b["current"][0] == b["current_computed"][0] and np.array_equal(b["current"][1:], b["current_computed"][:-1])
+    assert np.max(np.abs(python.arrays["current_computed"] - b["current_computed"])) <= CURRENT_TOLERANCE
+    assert exported.summary.actuation_delay == 1
