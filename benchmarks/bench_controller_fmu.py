@@ -2,6 +2,7 @@
 
     python benchmarks/bench_controller_fmu.py                 # paper, offset-free EOMPC, 5 repeats
     python benchmarks/bench_controller_fmu.py motor --repeats 9 --duration 25
+    python benchmarks/bench_controller_fmu.py --set plant.parameters.internal_step=0.01   # a cheap plant
 
 Exports the scenario's controller and builds its FMI 2.0 and 3.0 FMUs (timed), then runs the same
 scenario, interleaved, with the Python controller and with each controller FMU: the real-time factor
@@ -66,8 +67,9 @@ def main() -> None:
     parser.add_argument("--controller", default="offset-free-eompc", choices=("offset-free-eompc", "eompc"))
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds a run (default 10)")
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", help="a scenario key")
     args = parser.parse_args()
-    s = scenario.load(args.scenario, [f"duration={args.duration}"])
+    s = scenario.load(args.scenario, [f"duration={args.duration}", *args.sets])
     with tempfile.TemporaryDirectory(prefix="bench-controller-fmu-") as work:
         fmus = build(s, args.controller, Path(work))
         python: list[float] = []
