@@ -221,6 +221,7 @@ int main(int argc, char **argv) {
     bad_inputs(c, CYCLES * EOMPC_DT);
     EXPECT(reset(c) == OK, "reset");
     EXPECT(run(c, 200) == 0, "samples after reset");
+    EXPECT(reset(c) == OK && start(c, 1e300) == ERROR && start(c, NAN) == ERROR, "start times refused");
     /* sub-steps: dt / 4 */
     EXPECT(reset(c) == OK, "reset");
     EXPECT(start(c, 0.0) == OK && exit_init(c) == OK, "initialise again");

@@ -170,8 +170,9 @@ static CtrlStatus wrong_mode(CtrlInstance *inst, const char *function, const cha
 
 CtrlStatus ctrl_setup(CtrlInstance *inst, const char *function, double start_time) {
     if (inst->mode != MODE_INSTANTIATED) return wrong_mode(inst, function, "instantiated");
-    if (!isfinite(start_time)) {
-        ctrl_log(inst, CTRL_ERROR, "%s: startTime = %g is not a finite number", function, start_time);
+    if (!isfinite(start_time) || fabs(start_time) / EOMPC_DT > 1e15) {
+        ctrl_log(inst, CTRL_ERROR, "%s: startTime = %g: expected a finite time below 1e15 samples", function,
+                 start_time);
         return CTRL_ERROR;
     }
     inst->time = start_time;
