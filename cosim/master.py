@@ -224,13 +224,7 @@ def prepare(
 ) -> Prepared:
     """Everything before the FMU is opened: the controller, the FMU path, the logs' names, the arrays
     (from `allocate(steps)`); an error here leaves nothing behind."""
-    controller: ctl.Controller | ctrl_fmu.ControllerInfo
-    if controller_fmu is not None:
-        controller = ctrl_fmu.prepare(scenario, kind, controller_fmu)
-        kind = controller.kind
-    else:
-        kind = kind or scenario.controller.kind
-        controller = session.controller(scenario, kind) if session else build_controller(scenario, kind)
+    controller, kind = _controller_of(scenario, kind, session, controller_fmu)
     path = plant_path(scenario, fmu)
     v = scenario.plant.variables
     mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
@@ -270,6 +264,18 @@ def prepare(
     )
 
 
+def _controller_of(
+    scenario: Scenario, kind: str | None, session: Session | None, controller_fmu: Path | None
+) -> tuple[ctl.Controller | ctrl_fmu.ControllerInfo, str]:
+    """The run's controller and its kind: the controller FMU's (checked against the scenario), or
+    the Python controller of `kind` (default: the scenario's), the session's when there is one."""
+    if controller_fmu is not None:
+        info = ctrl_fmu.prepare(scenario, kind, controller_fmu)
+        return info, info.kind
+    kind = kind or scenario.controller.kind
+    return (session.controller(scenario, kind) if session else build_controller(scenario, kind)), kind
+
+
 def execute(run: Prepared, progress: Progress | None = None, session: Session | None = None) -> Outcome:
     """Open the FMU (or reuse the session's), run the loop, finalise the logs: the outcome."""
     path, mapping, parameters = run.plant
@@ -299,10 +305,7 @@ def _execute(
     start = time.perf_counter()
     try:
         with interrupts.handled(stop.handler):
-            if controller is not None:
-                ctrl_fmu.loop(run, plant, controller, recorders, progress, stop, pacer)
-            else:
-                _loop(run, plant, recorders, progress, stop, pacer)
+            _run_loop(run, plant, controller, recorders, progress, stop, pacer)
     except KeyboardInterrupt as exc:
         stop.finalising = True
         stop.signum = stop.signum or interrupts.signum_of(exc)
@@ -372,17 +375,34 @@ def _finalise(recorders: Sequence[Recorder], summary: RunSummary) -> str | None:
     return first
 
 
+def _run_loop(
+    run: _Prepared,
+    plant: fmu_mod.Plant,
+    controller_fmu: ctrl_fmu.ControllerFmu | None,
+    recorders: Sequence[Recorder],
+    progress: Progress | None,
+    stop: _StopRequest,
+    pacer: Pacer | None,
+) -> None:
+    """The loop of the run's controller: the controller FMU's (`controller_fmu.loop`) or the Python one's."""
+    if controller_fmu is not None:
+        ctrl_fmu.loop(run, plant, controller_fmu, recorders, progress, stop, pacer)
+    elif isinstance(run.controller, ctl.Controller):
+        _loop(run, run.controller, plant, recorders, progress, stop, pacer)
+    else:
+        raise TypeError(f"the controller FMU {run.controller.path.name} was not opened")
+
+
 def _loop(
     run: _Prepared,
+    controller: ctl.Controller,
     plant: fmu_mod.Plant,
     recorders: Sequence[Recorder],
     progress: Progress | None,
     stop: _StopRequest,
     pacer: Pacer | None = None,
 ) -> None:
-    controller, moves, noise, a = run.controller, run.moves, run.noise, run.arrays
-    if not isinstance(controller, ctl.Controller):
-        raise TypeError("_loop: expected a Python controller (a controller FMU runs in controller_fmu.loop)")
+    moves, noise, a = run.moves, run.noise, run.arrays
     dt, steps = controller.dt, noise.size
     u_min, u_max = run.current_bounds
     first = plant.read()

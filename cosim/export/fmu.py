@@ -278,15 +278,19 @@ def _number(value: float, type_: str) -> str:
     return str(int(value)) if type_ == "Integer" else repr(float(value))
 
 
+def _values(v: Variable) -> str:
+    """The unit, start and min attributes of `v` (those it has)."""
+    unit = f' unit="{v.unit}"' if v.unit else ""
+    start = f' start="{_number(v.start, v.type)}"' if v.start is not None else ""
+    low = f' min="{_number(v.minimum, v.type)}"' if v.minimum is not None else ""
+    return unit + start + low
+
+
 def _variables_2(variables: list[Variable]) -> str:
-    rows = []
-    for v in variables:
-        unit = f' unit="{v.unit}"' if v.unit else ""
-        start = f' start="{_number(v.start, v.type)}"' if v.start is not None else ""
-        low = f' min="{_number(v.minimum, v.type)}"' if v.minimum is not None else ""
-        rows.append(
-            f"    <ScalarVariable {_attributes(v)}>\n      <{v.type}{unit}{start}{low}/>\n    </ScalarVariable>"
-        )
+    rows = [
+        f"    <ScalarVariable {_attributes(v)}>\n      <{v.type}{_values(v)}/>\n    </ScalarVariable>"
+        for v in variables
+    ]
     index = {v.vr: i + 1 for i, v in enumerate(variables)}
     outputs = [v for v in variables if v.causality == "output"]
     unknowns = "".join(f'\n      <Unknown index="{index[v.vr]}"/>' for v in outputs)
@@ -302,15 +306,11 @@ def _variables_3(variables: list[Variable]) -> str:
     rows = []
     for v in variables:
         element = "Float64" if v.type == "Real" else "Int32"
-        unit = f' unit="{v.unit}"' if v.unit else ""
-        start = f' start="{_number(v.start, v.type)}"' if v.start is not None else ""
-        low = f' min="{_number(v.minimum, v.type)}"' if v.minimum is not None else ""
-        if v.count > 1:
-            rows.append(
-                f'    <{element} {_attributes(v)}{unit}>\n      <Dimension start="{v.count}"/>\n    </{element}>'
-            )
+        if v.count > 1:  # an array: its size, no start
+            dimension = f'\n      <Dimension start="{v.count}"/>\n    </{element}>'
+            rows.append(f"    <{element} {_attributes(v)}{_values(v)}>{dimension}")
         else:
-            rows.append(f"    <{element} {_attributes(v)}{unit}{start}{low}/>")
+            rows.append(f"    <{element} {_attributes(v)}{_values(v)}/>")
     outputs = [v for v in variables if v.causality == "output"]
     structure = "".join(f'\n    <Output valueReference="{v.vr}"/>' for v in outputs)
     structure += "".join(
