@@ -28,7 +28,7 @@ import numpy as np
 import controller as ctl
 from cosim import master
 from cosim import scenario as sc
-from cosim.export.binding import CFLAGS, _daqp_objects
+from cosim.export.binding import CFLAGS, daqp_objects
 from cosim.export.generate import export_c
 from models.build import find_compiler
 
@@ -68,7 +68,7 @@ def c_times(
     command = [*find_compiler(), *CFLAGS, "-o", str(binary), str(DRIVER)]
     command += [f"-I{export.dir / d}" for d in export.include_dirs]
     command += [str(export.dir / s) for s in export.sources if s.parts[0] != "daqp"]
-    command += [str(o) for o in _daqp_objects(export, find_compiler(), CFLAGS)] + ["-lm"]
+    command += [str(o) for o in daqp_objects(export, find_compiler(), CFLAGS)] + ["-lm"]
     subprocess.run(command, check=True)
     inputs = work / f"inputs-{scenario.name}-{kind}.bin"
     np.concatenate([[float(len(rows))], rows.ravel()]).astype(np.float64).tofile(inputs)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import click
@@ -37,8 +39,20 @@ def fmu_name(scenario: str, kind: str, fmi_version: int) -> str:
     show_default=True,
     help="FMI version(s) of the controller FMU.",
 )
+@click.option(
+    "--ssp",
+    "write_system",
+    is_flag=True,
+    help="Also write OUT/<scenario>_<controller>.ssp: the plant and the controller FMU as one SSP system (libcosim).",
+)
 def export(
-    scenario: str, kind: str | None, sets: tuple[str, ...], out: Path | None, build_fmus: bool, fmi_version: str
+    scenario: str,
+    kind: str | None,
+    sets: tuple[str, ...],
+    out: Path | None,
+    build_fmus: bool,
+    fmi_version: str,
+    write_system: bool,
 ) -> None:
     """Export the controller of SCENARIO (default: motor) as C99 code and as a co-simulation FMU.
 
@@ -47,11 +61,18 @@ def export(
     `cosim run SCENARIO --controller-fmu FILE` runs against the scenario's plant. Only the EOMPC
     kinds (offset-free-eompc, eompc) are exported.
 
+    With --ssp it also writes OUT/<scenario>_<controller>.ssp, the plant FMU (FMI 2.0) and a controller
+    FMU connected, for libcosim or another SSP master. Such a master steps both FMUs in parallel, so the
+    current reaches the plant a sample late: that system's controller is exported with
+    controller.input_delay = 1 (unless --set gives another), and `cosim run SCENARIO --set
+    controller.input_delay=1 --actuation-delay 1` is the same loop here.
+
     \b
     Examples:
       cosim export paper
       cosim export motor --controller eompc --out build/motor-eompc
       cosim export paper --no-fmu
+      cosim export paper --ssp
     """
     from cosim.export.fmu import build_controller_fmu
     from cosim.export.generate import export_c
@@ -66,7 +87,9 @@ def export(
     folder = out if out is not None else Path("export") / f"{s.name}_{kind}"
     exported = export_c(s, kind, folder / "c")
     click.echo(f"C sources: {exported.dir} ({', '.join(_listing(exported.dir))})")
-    click.echo(f"static memory: {exported.memory_bytes} bytes (eompc_memory_bytes(), allocated once by eompc_create)")
+    click.echo(
+        f"memory: {exported.memory_bytes} bytes allocated once by eompc_create (eompc_memory_bytes()), then nothing"
+    )
     click.echo(
         f"tables: n = {exported.n}, nd = {exported.nd}, m = {exported.m}, p = {exported.p}, "
         f"N_min = {exported.n_min}, N_max = {exported.n_max}, dt = {exported.dt:g} s; "
@@ -77,7 +100,28 @@ def export(
             target = folder / fmu_name(s.name, kind, version)
             build_controller_fmu(exported, version, target)
             click.echo(f"FMU (FMI {version}.0): {target}")
-    # `--ssp` (cosim.export.ssp.write_ssp: the plant and controller FMUs as one SSP system) goes here.
+    if write_system:
+        _write_system(scenario, kind, sets, folder)
+
+
+def _write_system(scenario: str, kind: str, sets: tuple[str, ...], folder: Path) -> None:
+    """The SSP system of the scenario: its plant (FMI 2.0) and a controller FMU for a parallel master."""
+    from cosim.export.fmu import build_controller_fmu
+    from cosim.export.generate import export_c
+    from cosim.export.ssp import write_ssp
+    from cosim.master import plant_path
+
+    if any(item.split("=", 1)[0].endswith("input_delay") for item in sets):
+        s = load_scenario(scenario, sets)
+    else:
+        s = load_scenario(scenario, (*sets, "controller.input_delay=1"))
+        click.echo("SSP system: its controller is exported with controller.input_delay = 1 (a parallel master)")
+    plant = plant_path(replace(s, plant=replace(s.plant, fmi_version=2)))
+    with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as work:  # the FMU goes into the .ssp
+        system_c = export_c(s, kind, Path(work) / "c")
+        controller = build_controller_fmu(system_c, 2, Path(work) / fmu_name(s.name, kind, 2))
+        target = write_ssp(plant, controller, s, folder / f"{s.name}_{kind}.ssp", kind=kind)
+    click.echo(f"SSP system: {target} (run it with cosim.export.libcosim_run.run_ssp, or any SSP master)")
 
 
 def _listing(folder: Path) -> list[str]:

@@ -24,7 +24,7 @@ from cosim.errors import FailureError
 if TYPE_CHECKING:
     from cosim.export.generate import CExport
 
-__all__ = ["CStep", "CStepResult", "compile_library", "memory_bytes", "CFLAGS"]
+__all__ = ["CStep", "CStepResult", "compile_library", "daqp_objects", "memory_bytes", "CFLAGS"]
 
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra")
 
@@ -69,7 +69,7 @@ def compile_library(export: CExport, out: Path, flags: Sequence[str] = CFLAGS) -
 
     compiler = find_compiler()
     own = [s for s in export.sources if s.parts[0] != "daqp"]
-    daqp = _daqp_objects(export, compiler, flags)
+    daqp = daqp_objects(export, compiler, flags)
     command = [*compiler, *flags, "-shared", "-o", str(out)]
     command += [f"-I{export.dir / d}" for d in export.include_dirs]
     command += [str(export.dir / s) for s in own] + [str(o) for o in daqp] + ["-lm"]
@@ -84,7 +84,7 @@ def _run(command: list[str], what: str) -> None:
         raise FailureError(f"{what} did not compile: {first}")
 
 
-def _daqp_objects(export: CExport, compiler: list[str], flags: Sequence[str]) -> list[Path]:
+def daqp_objects(export: CExport, compiler: list[str], flags: Sequence[str]) -> list[Path]:
     """DAQP's object files for these flags, from the cache or compiled into it (atomically, by rename)."""
     from models.build import default_fmu_dir
 

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
-from cosim.export.binding import CFLAGS, _daqp_objects
+from cosim.export.binding import CFLAGS, daqp_objects
 from models import build
 from models.errors import BuildError
 
@@ -142,7 +142,7 @@ def build_controller_fmu(export: CExport, fmi_version: int, target: Path) -> Pat
         library.parent.mkdir(parents=True)
         what = f"the {export.kind} controller FMU (FMI {fmi_version}.0)"
         own = [f for f in c_files if not f.startswith("daqp/")]
-        daqp = _daqp_objects(export, compiler, CFLAGS)  # the same for every export: compiled once, cached
+        daqp = daqp_objects(export, compiler, CFLAGS)  # the same for every export: compiled once, cached
         build.compile_library(compiler, sources, own, library, what, include_dirs, objects=daqp)
         variables = scalar_variables(export.n_min, export.n_max, export.dt) + plan_variables(export.n_max, fmi_version)
         description = model_description(export, fmi_version, token, variables)

@@ -8,9 +8,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from cosim.export.generate import CExport, export_c
-
 from cosim.export.fmu import build_controller_fmu
+from cosim.export.generate import CExport, export_c
 from cosim.scenario import Scenario, load
 
 _FOLDER = Path(tempfile.mkdtemp(prefix="test-controller-fmus-"))

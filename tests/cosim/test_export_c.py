@@ -251,7 +251,7 @@ int main(int argc, char **argv) {
 def test_no_allocation_after_create(export_dir: Path, tmp_path: Path) -> None:
     """Linked with ld's --wrap, a driver counts every allocation: none in thousands of steps that go
     through the fast path, the DAQP probes and every fallback."""
-    from cosim.export.binding import CFLAGS, _daqp_objects
+    from cosim.export.binding import CFLAGS, daqp_objects
     from models.build import find_compiler
 
     export = exported("paper", "offset-free-eompc", export_dir)
@@ -262,7 +262,7 @@ def test_no_allocation_after_create(export_dir: Path, tmp_path: Path) -> None:
     command = [*find_compiler(), *CFLAGS, wrap, "-o", str(binary), str(driver)]
     command += [f"-I{export.dir / d}" for d in export.include_dirs]
     command += [str(export.dir / s) for s in export.sources if s.parts[0] != "daqp"]
-    command += [str(o) for o in _daqp_objects(export, find_compiler(), CFLAGS)] + ["-lm"]
+    command += [str(o) for o in daqp_objects(export, find_compiler(), CFLAGS)] + ["-lm"]
     subprocess.run(command, check=True)
     scenario = sc.load("paper", overrides=["moves.0.motion_time=0.2"])
     y, y_ref, k_star = closed_loop(scenario, "offset-free-eompc")

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from export_fmu_builds import controller_fmu, exported
 
-from cosim.export.binding import _daqp_objects
+from cosim.export.binding import daqp_objects
 from models.build import find_compiler
 
 HERE = Path(__file__).resolve().parent
@@ -65,7 +65,7 @@ def test_controller_fmu_runs_clean_under_asan_and_ubsan(sanitizer, version, tmp_
     sources = tmp_path / "sources"
     driver = tmp_path / "driver"
     own = sorted(str(p) for p in sources.rglob("*.c") if p.relative_to(sources).parts[0] != "daqp")
-    daqp = _daqp_objects(exported("paper", "offset-free-eompc"), sanitizer, FLAGS)  # the FMU's DAQP, cached
+    daqp = daqp_objects(exported("paper", "offset-free-eompc"), sanitizer, FLAGS)  # the FMU's DAQP, cached
     built = subprocess.run(
         [
             *sanitizer,

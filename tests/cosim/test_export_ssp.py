@@ -230,36 +230,11 @@ def test_a_move_at_t0_is_given_as_start_values(plant_fmu: Path, paper_controller
 # --- runs in libcosim --------------------------------------------------------------------------
 
 
-class OneSampleLate(ctl.Controller):
-    """The scenario's controller whose current is applied one sample late (u_0 over the first two
-    samples), as libcosim's Jacobi step applies the controller FMU's: `computed` keeps u_k. (A
-    Controller for the master's loop, delegating to `inner`: its own __init__ builds nothing.)"""
-
-    def __init__(self, inner: ctl.Controller) -> None:
-        self.inner, self.kind, self.dt, self.n_max = inner, inner.kind, inner.dt, inner.n_max
-        self.previous: Any = None
-        self.computed: list[float] = []
-
-    def reset(self, y0: Any) -> None:
-        self.previous, self.computed = None, []
-        self.inner.reset(y0)
-
-    def step(self, y: Any, reference: Any) -> Any:
-        step = self.inner.step(y, reference)
-        applied = step.u if self.previous is None else self.previous
-        self.previous = step.u.copy()
-        self.computed.append(float(step.u[0]))
-        return step._replace(u=applied)
-
-
 def cosim_run(scenario: Any, *, one_sample_late: bool) -> tuple[dict[str, np.ndarray], list[float]]:
-    """`cosim run`'s loop (no logs) on `scenario`: its arrays and the currents the controller computed."""
-    prepared = master.prepare(scenario, logs=[])
-    late = OneSampleLate(prepared.controller)
-    if one_sample_late:
-        prepared = dataclasses.replace(prepared, controller=late)
-    arrays = master.result(prepared, master.execute(prepared)).arrays
-    return arrays, late.computed if one_sample_late else list(arrays["current"])
+    """`cosim run`'s loop (no logs) on `scenario`, with `--actuation-delay 1` when `one_sample_late` (the
+    loop of libcosim's parallel step): its arrays and the currents the controller computed."""
+    arrays = master.run(scenario, logs=[], actuation_delay=1 if one_sample_late else 0).arrays
+    return arrays, list(arrays["current_computed"])
 
 
 def _check_equal(run: LibcosimRun, arrays: dict[str, np.ndarray], computed: list[float], current_tol: float) -> None:
@@ -433,3 +408,17 @@ def test_an_unknown_log_level_is_refused(paper_ssp: Path) -> None:
         InputError, match=r"^log_level = 'LOUD': expected one of TRACE, DEBUG, INFO, WARNING, ERROR, FATAL$"
     ):
         run_ssp(paper_ssp, log_level="LOUD")
+
+
+def test_cosim_export_ssp_runs_in_libcosim_as_cosim_run_with_the_delay(tmp_path: Path) -> None:
+    """`cosim export paper --ssp`: the system's controller models libcosim's one-sample delay
+    (input_delay = 1); libcosim gives the positions of `cosim run --set controller.input_delay=1
+    --actuation-delay 1` within 1e-9 m, and keeps micrometre accuracy (0.43 um measured)."""
+    _libcosimpy()
+    cmd = [sys.executable, "-c", "from cosim.entry import main; main()", "export", "paper", "--no-fmu", "--ssp"]
+    done = subprocess.run([*cmd, "--out", str(tmp_path)], capture_output=True, text=True, check=True)
+    assert "controller.input_delay = 1" in done.stdout
+    run = run_ssp(tmp_path / "paper_offset-free-eompc.ssp")
+    result = master.run(sc.load("paper", ["controller.input_delay=1"]), logs=[], actuation_delay=1)
+    _check_equal(run, result.arrays, list(result.arrays["current_computed"]), CURRENT_TOL)
+    assert result.summary.rms_error_true_m < 1e-6
