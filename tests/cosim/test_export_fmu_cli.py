@@ -36,7 +36,7 @@ def test_export_writes_the_c_sources_and_the_fmu_and_prints_the_memory(runner, t
     lines = result.stdout.splitlines()
     assert lines[0] == f"C sources: {out / 'c'} (daqp/, eompc.c, eompc.h, eompc_config.h, eompc_data.c, eompc_data.h)"
     memory = re.fullmatch(
-        r"static memory: (\d+) bytes \(eompc_memory_bytes\(\), allocated once by eompc_create\)", lines[1]
+        r"memory: (\d+) bytes allocated once by eompc_create \(eompc_memory_bytes\(\)\), then nothing", lines[1]
     )
     assert memory is not None and int(memory.group(1)) > 0
     assert re.fullmatch(
