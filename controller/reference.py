@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import SettingsError
 
-__all__ = ["Move", "Reference", "reference_at", "TIME_TOLERANCE"]
+__all__ = ["Move", "Reference", "reference_at", "active_move", "TIME_TOLERANCE"]
 
 TIME_TOLERANCE = 1e-9
 """A move requested at t_r is active from sample times t >= t_r - TIME_TOLERANCE (floating-point
@@ -50,11 +50,17 @@ def reference_at(moves: Sequence[Move], t: float, dt: float, y_initial: ArrayLik
     K* = max(0, round((request_time + motion_time - t) / dt)), e.g. 60 at t = 0.4 s and 0 at
     t = 1.0 s for the paper's move. With no active move the reference is (y_initial, 0).
     """
-    active = None
-    for move in moves:
-        if move.request_time <= t + TIME_TOLERANCE and (active is None or move.request_time >= active.request_time):
-            active = move
+    active = active_move(moves, t)
     if active is None:
         return Reference(np.atleast_1d(np.array(y_initial, dtype=float)), 0)
     k_star = max(0, int(round((active.request_time + active.motion_time - t) / dt)))
     return Reference(np.atleast_1d(np.array(active.target, dtype=float)), k_star)
+
+
+def active_move(moves: Sequence[Move], t: float) -> Move | None:
+    """The move active at time ``t``: the last with request_time <= t (+ TIME_TOLERANCE), or None."""
+    active = None
+    for move in moves:
+        if move.request_time <= t + TIME_TOLERANCE and (active is None or move.request_time >= active.request_time):
+            active = move
+    return active

@@ -6,8 +6,7 @@ measured position (the move request's inputs only when a new move is requested),
 computes the sample at its start, and one call each reads the real and the integer outputs, all
 through raw ctypes calls on preallocated buffers. Every call passes `_check`, the one place that
 turns a bad status into a `ControllerFmuError` naming the call, the status, the time and the FMU's
-last message. `loop` is the master's loop for this path: measure, step the controller FMU, set the
-current, record, step the plant.
+last message. The master's loop for this path is `cosim.controller_fmu_loop`.
 """
 
 from __future__ import annotations
@@ -15,31 +14,21 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import json
-import math
 import os
 import shutil
 import tempfile
-import time
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from controller.reference import TIME_TOLERANCE, Move
-from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
 from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract
-from cosim.signals import Signals
 
 if TYPE_CHECKING:
-    from cosim import fmu as fmu_mod
-    from cosim.interrupts import StopRequest
-    from cosim.master import Prepared, Progress
-    from cosim.pacing import Pacer
-    from cosim.recorders import Recorder
     from cosim.scenario import Scenario
 
 RESOURCE = "resources/controller.json"
@@ -354,157 +343,6 @@ class ControllerFmu:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-@dataclass(frozen=True)
-class Requests:
-    """The move requests as the controller FMU gets them, one value per sample: which request is
-    active (0: none yet; a change is a new request), its target and its motion time (the remaining
-    time at the sample it is seen, K* dt as `controller.reference_at` counts it)."""
-
-    index: np.ndarray
-    target: np.ndarray
-    motion_time: np.ndarray
-
-
-def requests(moves: Sequence[Move], steps: int, dt: float) -> Requests:
-    """`controller.reference_at`'s active move at every sample, as move requests."""
-    index = np.zeros(steps, dtype=np.int64)
-    target = np.zeros(steps)
-    motion = np.zeros(steps)
-    active: Move | None = None
-    number, current = 0, (0.0, 0.0)
-    for k in range(steps):
-        t = k * dt
-        latest = _active(moves, t)
-        if latest is not active and latest is not None:
-            active, number = latest, number + 1
-            k_star = max(0, int(round((latest.request_time + latest.motion_time - t) / dt)))
-            current = (float(np.asarray(latest.target, dtype=float).reshape(-1)[0]), k_star * dt)
-        index[k] = number
-        target[k], motion[k] = current
-    return Requests(index, target, motion)
-
-
-def _active(moves: Sequence[Move], t: float) -> Move | None:
-    """The move `controller.reference_at` takes at time t: the last requested by then."""
-    active = None
-    for move in moves:
-        if move.request_time <= t + TIME_TOLERANCE and (active is None or move.request_time >= active.request_time):
-            active = move
-    return active
-
-
-def loop(
-    run: Prepared,
-    plant: fmu_mod.Plant,
-    ctrl: ControllerFmu,
-    recorders: Sequence[Recorder],
-    progress: Progress | None,
-    stop: StopRequest,
-    pacer: Pacer | None = None,
-) -> None:
-    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant.
-    Lean: plain floats and lists, the arrays bound once (the per-sample cost is the plant's)."""
-    info, a = ctrl.info, run.arrays
-    dt, steps = info.dt, run.noise.size
-    req = requests(run.moves, steps, dt)
-    noise = run.noise.tolist()
-    first = plant.read()
-    y0 = first.position + noise[0]
-    ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
-    step = ctrl.stepper(dt)
-    reals, ints = ctrl.reals, ctrl.ints
-    no_estimate = info.nd == 0
-    y_refs = np.where(req.index > 0, req.target, y0).tolist()
-    indices, targets, motions = req.index.tolist(), req.target.tolist(), req.motion_time.tolist()
-    times, refs, measured, true, acting = (
-        a["t"],
-        a["position_ref"],
-        a["position_measured"],
-        a["position_true"],
-        a["disturbance_acting"],
-    )
-    estimate, horizon, k_star, qps, took, current, computed = (
-        a["disturbance_estimate"],
-        a["horizon"],
-        a["k_star"],
-        a["qps"],
-        a["controller_time_s"],
-        a["current"],
-        a["current_computed"],
-    )
-    delayed = ActuationDelay(run.actuation_delay) if run.actuation_delay else None
-    every = max(1, steps // 100)
-    clock = time.perf_counter
-    for k in range(steps) if pacer is None else pacer.paced(steps):
-        if stop.requested:
-            raise KeyboardInterrupt
-        t = k * dt
-        out = first if k == 0 else plant.read()
-        y = out.position + noise[k]
-        tic = clock()
-        step(t, y, indices[k], targets[k], motions[k])
-        elapsed = clock() - tic
-        u_k = reals[0]
-        u = u_k if delayed is None else delayed(u_k)
-        plant.set_input(u)
-        d_hat = math.nan if no_estimate else reals[1]
-        times[k], refs[k], measured[k], true[k], acting[k], estimate[k] = (
-            t,
-            y_refs[k],
-            y,
-            out.position,
-            out.disturbance,
-            d_hat,
-        )
-        horizon[k], k_star[k], qps[k], took[k], computed[k] = ints[0], ints[1], ints[3], elapsed, u_k
-        current[k] = u  # last: a filled `current` marks the sample as done
-        if recorders:
-            _record(run, ctrl, recorders, t, (y, y_refs[k], u), out, d_hat, elapsed)
-        plant.step(dt)
-        if progress is not None and (k % every == 0 or k == steps - 1):
-            progress(k + 1, steps)
-
-
-def _record(
-    run: Prepared,
-    ctrl: ControllerFmu,
-    recorders: Sequence[Recorder],
-    t: float,
-    measured: tuple[float, float, float],  # y, y_ref, the current the plant gets
-    out: fmu_mod.Outputs,
-    d_hat: float,
-    elapsed: float,
-) -> None:
-    reals, ints = ctrl.reals, ctrl.ints
-    y, y_ref, u = measured
-    u_plan, y_plan = ctrl.plan()
-    u_min, u_max = run.current_bounds
-    signals = Signals(
-        t=t,
-        position_ref=y_ref,
-        position_measured=y,
-        position_true=out.position,
-        velocity=out.velocity,
-        current=u,
-        current_min=u_min,
-        current_max=u_max,
-        disturbance_acting=out.disturbance,
-        disturbance_estimate=d_hat,
-        current_target=reals[2],
-        horizon=ints[0],
-        k_star=ints[1],
-        motion_time_remaining=ints[1] * ctrl.info.dt,
-        solve_time_s=elapsed,
-        qps=ints[3],
-        iterations=ints[4],
-        status=STATUS_TEXT.get(ints[2], f"status {ints[2]}"),
-        plan_position=y_plan,
-        plan_current=u_plan,
-    )
-    for recorder in recorders:
-        recorder.sample(t, signals)
 
 
 def prepare(scenario: Scenario, kind: str | None, path: Path) -> ControllerInfo:

@@ -22,8 +22,8 @@ import numpy as np
 
 import controller as ctl
 from cosim import controller_fmu as ctrl_fmu
+from cosim import controller_fmu_loop, interrupts
 from cosim import fmu as fmu_mod
-from cosim import interrupts
 from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
 from cosim.interrupts import StopRequest as _StopRequest
@@ -384,9 +384,9 @@ def _run_loop(
     stop: _StopRequest,
     pacer: Pacer | None,
 ) -> None:
-    """The loop of the run's controller: the controller FMU's (`controller_fmu.loop`) or the Python one's."""
+    """The loop of the run's controller: the controller FMU's (`controller_fmu_loop.loop`) or the Python one's."""
     if controller_fmu is not None:
-        ctrl_fmu.loop(run, plant, controller_fmu, recorders, progress, stop, pacer)
+        controller_fmu_loop.loop(run, plant, controller_fmu, recorders, progress, stop, pacer)
     elif isinstance(run.controller, ctl.Controller):
         _loop(run, run.controller, plant, recorders, progress, stop, pacer)
     else:
