@@ -112,6 +112,8 @@ def main() -> None:
                 print(stats(f"C step (x{args.c_repeat})", c_t))
                 own = c_t.reshape(args.c_repeat, len(rows)).min(axis=0)
                 print(f"  C step, worst sample's own cost (min over the replays): {own.max() * 1e6:.2f} us")
+                slow = int(np.count_nonzero(c_t > 50e-6))
+                print(f"  C steps over 50 us: {slow} of {c_t.size}; p99.9 {np.percentile(c_t, 99.9) * 1e6:.2f} us")
                 print(f"  C driver priority: {' '.join(_realtime()) or 'normal (chrt not permitted)'}")
                 du = np.abs(np.resize(py_u, c_u.size) - c_u).max()
                 print(f"  speed-up (median) {np.median(py_t) / np.median(c_t):.1f}x, max |u_C - u_Python| {du:.2e} A")
