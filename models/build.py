@@ -34,10 +34,17 @@ FMI_VERSIONS: tuple[int, ...] = (2, 3)
 _PACKAGE = Path(__file__).resolve().parent
 _SHARED = _PACKAGE / "src"
 _HEADERS = _PACKAGE / "include"
-_SHARED_SOURCES = {2: ("instance.c", "fmi2Functions.c"), 3: ("instance.c", "fmi3Functions.c", "fmi3Unsupported.c")}
-_SHARED_HEADERS = {2: ("instance.h", "model.h"), 3: ("instance.h", "model.h", "fmi3Instance.h")}
+GLUE_SOURCES = {
+    2: ("instance_base.c", "fmi2Functions.c"),
+    3: ("instance_base.c", "fmi3Functions.c", "fmi3Unsupported.c"),
+}
+"""The FMI glue of each version, shared by the plants and the controller FMU: it calls an implementation of
+``instance.h`` (``instance.c`` over ``model.h`` for the plants), which ``instance_base.c`` helps."""
+GLUE_HEADERS = {2: ("instance.h", "instance_base.h"), 3: ("instance.h", "instance_base.h", "fmi3Instance.h")}
+_SHARED_SOURCES = {v: ("instance.c", *GLUE_SOURCES[v]) for v in GLUE_SOURCES}
+_SHARED_HEADERS = {v: ("model.h", "plant_instance.h", *GLUE_HEADERS[v]) for v in GLUE_HEADERS}
 SHARED_GLUE_DIR = _SHARED
-"""The FMI glue shared by the plants (``fmi3Unsupported.c`` is shared with the controller FMU too)."""
+"""The folder of the FMI glue (``GLUE_SOURCES``, ``GLUE_HEADERS``) and of the plants' ``instance.c``."""
 FMI_HEADERS_DIR = _HEADERS
 """The FMI 2.0 and 3.0 headers, one folder each: ``fmi2/``, ``fmi3/``."""
 _CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra")

@@ -1,10 +1,11 @@
 """The exported controller step as a co-simulation FMU (FMI 2.0 or 3.0), built from source.
 
 From the C sources that `cosim.export.generate.export_c` wrote (a `CExport`), this stages the FMU's
-``sources/`` folder (the export as it is, the FMI glue of ``c/fmu/``, the FMI headers and
-``models/src/fmi3Unsupported.c`` of the plants), writes the model description for the export's sizes,
-compiles the shared library with `models.build` and zips the archive atomically. Only single-input
-single-output controllers (m = p = 1) are built.
+``sources/`` folder (the export as it is, the plants' FMI glue of ``models/src/`` with
+``c/fmu/controller_instance.c``, the controller's implementation of its ``instance.h``, and the FMI
+headers), writes the model description for the export's sizes, compiles the shared library with
+`models.build` and zips the archive atomically. Only single-input single-output controllers (m = p = 1)
+are built.
 
 Example::
 
@@ -44,9 +45,7 @@ if TYPE_CHECKING:
 
 MODEL_IDENTIFIER = "eompc_controller"
 GLUE_DIR = Path(__file__).resolve().parent / "c" / "fmu"
-_GLUE_HEADERS = ("controller_instance.h", "fmi3Instance.h", "instance.h")
-_GLUE_SOURCES = {2: ("controller_instance.c", "fmi2_controller.c"), 3: ("controller_instance.c", "fmi3_controller.c")}
-_UNSUPPORTED_3 = "fmi3Unsupported.c"  # the plants' FMI 3.0 stubs, reused unchanged
+_INSTANCE = "controller_instance.c"  # the controller's models/src/instance.h, under the plants' glue
 PLAN_CURRENT_VR0 = 100_000  # FMI 2.0: plan_current[i] has value reference PLAN_CURRENT_VR0 + i
 PLAN_POSITION_VR0 = 200_000
 RESOURCE = "resources/controller.json"
@@ -178,14 +177,12 @@ def _stage_sources(export: CExport, fmi_version: int, dest: Path) -> tuple[list[
         if path.is_file() and (path.suffix in (".c", ".h") or path.name.startswith("LICENSE")):
             (dest / path.relative_to(root)).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(path, dest / path.relative_to(root))
-    for name in (*_GLUE_HEADERS, *_GLUE_SOURCES[fmi_version]):
-        shutil.copy2(GLUE_DIR / name, dest / name)
+    shutil.copy2(GLUE_DIR / _INSTANCE, dest / _INSTANCE)
+    for name in (*build.GLUE_HEADERS[fmi_version], *build.GLUE_SOURCES[fmi_version]):
+        shutil.copy2(build.SHARED_GLUE_DIR / name, dest / name)
     for header in sorted((build.FMI_HEADERS_DIR / f"fmi{fmi_version}").glob("*.h")):
         shutil.copy2(header, dest / header.name)
-    glue = list(_GLUE_SOURCES[fmi_version])
-    if fmi_version == 3:
-        shutil.copy2(build.SHARED_GLUE_DIR / _UNSUPPORTED_3, dest / _UNSUPPORTED_3)
-        glue.append(_UNSUPPORTED_3)
+    glue = [_INSTANCE, *build.GLUE_SOURCES[fmi_version]]
     c_files = [Path(s).as_posix() for s in export.sources] + glue
     include_dirs = (".", *(Path(d).as_posix() for d in export.include_dirs if Path(d).as_posix() != "."))
     return c_files, include_dirs

@@ -1,7 +1,6 @@
-/* FMI 2.0 co-simulation interface, shared by every plant: translates the FMI 2.0 calls into instance.c. */
-#include <math.h>
+/* FMI 2.0 co-simulation interface, shared by every plant and the controller FMU: translates the FMI 2.0
+ * calls into an instance (instance.h). */
 #include <stdlib.h>
-#include <string.h>
 
 #include "fmi2Functions.h"
 #include "instance.h"
@@ -79,23 +78,13 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)stopTimeDefined;
     (void)stopTime;
     CHECK(c);
-    Instance *inst = INSTANCE(c);
-    if (inst->now.mode != MODE_INSTANTIATED) {
-        instance_log(inst, STATUS_ERROR, "fmi2SetupExperiment: not allowed after fmi2EnterInitializationMode");
-        return fmi2Error;
-    }
-    if (!isfinite(startTime)) {
-        instance_log(inst, STATUS_ERROR, "fmi2SetupExperiment: startTime = %g is not a finite number", startTime);
-        return fmi2Error;
-    }
-    inst->now.time = startTime;
-    return fmi2OK;
+    return (fmi2Status)instance_setup_experiment(INSTANCE(c), "fmi2SetupExperiment", startTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     CHECK(c);
     return (fmi2Status)instance_enter_initialization(INSTANCE(c), "fmi2EnterInitializationMode",
-                                                     INSTANCE(c)->now.time);
+                                                     instance_time(INSTANCE(c)));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
@@ -121,13 +110,13 @@ VALUE_ACCESS(fmi2Boolean, boolean)
 #define GET(c, name, type, vr, nvr, value, store)                                                             \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        return (fmi2Status)instance_get_values(INSTANCE(c), name, type, vr, nvr, value, store);                \
+        return (fmi2Status)instance_get_values(INSTANCE(c), name, type, vr, nvr, value, nvr, store);           \
     } while (0)
 
 #define SET(c, name, type, vr, nvr, value, load)                                                              \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        return (fmi2Status)instance_set_values(INSTANCE(c), name, type, vr, nvr, value, load);                 \
+        return (fmi2Status)instance_set_values(INSTANCE(c), name, type, vr, nvr, value, nvr, load);            \
     } while (0)
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
@@ -186,9 +175,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     (void)FMUstate;
     CHECK(c);
-    CHECK(size);
-    *size = instance_serialized_size();
-    return fmi2OK;
+    return (fmi2Status)instance_serialized_size(INSTANCE(c), "fmi2SerializedFMUstateSize", size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
@@ -279,7 +266,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     CHECK(c);
     CHECK(value);
     if (s != fmi2LastSuccessfulTime) NOT_SUPPORTED(c, "fmi2GetRealStatus (other than fmi2LastSuccessfulTime)");
-    *value = INSTANCE(c)->now.time;
+    *value = instance_time(INSTANCE(c));
     return fmi2OK;
 }
 

@@ -1,5 +1,6 @@
-/* FMI 3.0 co-simulation interface, shared by every plant: translates the FMI 3.0 calls into instance.c.
- * The functions of the interfaces this FMU does not provide are in fmi3Unsupported.c. */
+/* FMI 3.0 co-simulation interface, shared by every plant and the controller FMU: translates the FMI 3.0
+ * calls into an instance (instance.h). The functions of the interfaces these FMUs do not provide are in
+ * fmi3Unsupported.c. */
 #include <stdlib.h>
 
 #include "fmi3Functions.h"
@@ -76,23 +77,20 @@ fmi3Status fmi3Reset(fmi3Instance c) {
 /* get and set: how an element of each array type travels as a double (the loop is instance.c's) */
 VALUE_ACCESS(fmi3Float64, float64)
 VALUE_ACCESS(fmi3Int64, int64)
+VALUE_ACCESS(fmi3Int32, int32)
 VALUE_ACCESS(fmi3Boolean, boolean)
 
-/* FMI 3.0 passes the array length apart from the number of value references */
+/* FMI 3.0 passes the array length (nValues) apart from the number of value references */
 #define GET(c, name, type, vr, nvr, values, nValues, store)                                                   \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        const Status counted = instance_check_count(INSTANCE(c), name, nvr, nValues);                           \
-        if (counted != STATUS_OK) return (fmi3Status)counted;                                                   \
-        return (fmi3Status)instance_get_values(INSTANCE(c), name, type, vr, nvr, values, store);               \
+        return (fmi3Status)instance_get_values(INSTANCE(c), name, type, vr, nvr, values, nValues, store);      \
     } while (0)
 
 #define SET(c, name, type, vr, nvr, values, nValues, load)                                                    \
     do {                                                                                                        \
         CHECK(c);                                                                                               \
-        const Status counted = instance_check_count(INSTANCE(c), name, nvr, nValues);                           \
-        if (counted != STATUS_OK) return (fmi3Status)counted;                                                   \
-        return (fmi3Status)instance_set_values(INSTANCE(c), name, type, vr, nvr, values, load);                \
+        return (fmi3Status)instance_set_values(INSTANCE(c), name, type, vr, nvr, values, nValues, load);       \
     } while (0)
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
@@ -103,6 +101,11 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 fmi3Status fmi3GetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int64 values[],
                         size_t nValues) {
     GET(c, "fmi3GetInt64", TYPE_INTEGER, vr, nvr, values, nValues, store_int64);
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
+                        size_t nValues) {
+    GET(c, "fmi3GetInt32", TYPE_INT32, vr, nvr, values, nValues, store_int32);
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
@@ -120,12 +123,17 @@ fmi3Status fmi3SetInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     SET(c, "fmi3SetInt64", TYPE_INTEGER, vr, nvr, values, nValues, load_int64);
 }
 
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
+                        size_t nValues) {
+    SET(c, "fmi3SetInt32", TYPE_INT32, vr, nvr, values, nValues, load_int32);
+}
+
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
                           size_t nValues) {
     SET(c, "fmi3SetBoolean", TYPE_BOOLEAN, vr, nvr, values, nValues, load_boolean);
 }
 
-/* types this FMU has no variables of */
+/* types no FMU of this project has variables of (an instance answers for the others) */
 #define NO_SUCH_TYPE(c, name, nvr) do { if ((nvr) == 0) { CHECK(c); return fmi3OK; } \
     NOT_SUPPORTED(c, name " (this FMU has no variables of this type)"); } while (0)
 
@@ -146,7 +154,6 @@ GETTER(fmi3Int8, Int8)
 GETTER(fmi3UInt8, UInt8)
 GETTER(fmi3Int16, Int16)
 GETTER(fmi3UInt16, UInt16)
-GETTER(fmi3Int32, Int32)
 GETTER(fmi3UInt32, UInt32)
 GETTER(fmi3UInt64, UInt64)
 GETTER(fmi3String, String)
@@ -206,9 +213,7 @@ fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
     (void)FMUState;
     CHECK(c);
-    CHECK(size);
-    *size = instance_serialized_size();
-    return fmi3OK;
+    return (fmi3Status)instance_serialized_size(INSTANCE(c), "fmi3SerializedFMUStateSize", size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
@@ -257,6 +262,6 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
-    if (lastSuccessfulTime) *lastSuccessfulTime = INSTANCE(c)->now.time;
+    if (lastSuccessfulTime) *lastSuccessfulTime = instance_time(INSTANCE(c));
     return (fmi3Status)status;
 }

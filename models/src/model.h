@@ -15,9 +15,8 @@
 
 #include <stddef.h>
 
+#include "instance.h" /* VariableType: a plant's variables are REAL, INTEGER (Enumeration too) or BOOLEAN */
 #include "plant.h"
-
-typedef enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN } VariableType; /* INTEGER covers Enumeration */
 
 typedef enum {
     CAUSALITY_PARAMETER,

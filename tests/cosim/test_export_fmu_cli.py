@@ -49,7 +49,12 @@ def test_export_writes_the_c_sources_and_the_fmu_and_prints_the_memory(runner, t
     with zipfile.ZipFile(fmu) as archive:
         names = set(archive.namelist())
     assert {"modelDescription.xml", "resources/controller.json", "sources/buildDescription.xml"} <= names
-    assert {"sources/eompc.c", "sources/daqp/src/daqp.c", "sources/fmi3_controller.c"} <= names
+    assert {
+        "sources/eompc.c",
+        "sources/daqp/src/daqp.c",
+        "sources/controller_instance.c",
+        "sources/fmi3Functions.c",
+    } <= names
     assert not (out / "paper_eompc.fmu").exists()
 
 

@@ -52,7 +52,11 @@ def test_archive_holds_the_plant_and_the_shared_glue(plant_files, version):
     assert not any(n.endswith(".csv") or "cogging" in n for n in names)  # nothing of the linear motor
     configuration = read_model_description(str(fmu)).buildConfigurations[0]
     assert configuration.modelIdentifier == "flexible_axis"
-    glue = ["fmi2Functions.c"] if version == 2 else ["fmi3Functions.c", "fmi3Unsupported.c"]
+    glue = (
+        ["instance_base.c", "fmi2Functions.c"]
+        if version == 2
+        else ["instance_base.c", "fmi3Functions.c", "fmi3Unsupported.c"]
+    )
     assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c", *glue]
 
 

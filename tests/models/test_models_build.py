@@ -53,7 +53,13 @@ def test_archives_carry_binaries_descriptions_and_sources(plant_files):
     for version, glue in ((2, ["fmi2Functions.c"]), (3, ["fmi3Functions.c", "fmi3Unsupported.c"])):
         configuration = read_model_description(str(fmus[version])).buildConfigurations[0]
         assert configuration.modelIdentifier == "linear_motor"
-        assert configuration.sourceFileSets[0].sourceFiles == ["physics.c", "plant.c", "instance.c", *glue]
+        assert configuration.sourceFileSets[0].sourceFiles == [
+            "physics.c",
+            "plant.c",
+            "instance.c",
+            "instance_base.c",
+            *glue,
+        ]
 
 
 def test_generated_cogging_header_holds_the_csv_values_exactly(plant_files):

@@ -4,7 +4,7 @@
  * is HANG_MASS, that step never returns (a busy loop), as an FMU stuck in a call. */
 #include <stddef.h>
 
-#include "instance.h"
+#include "plant_instance.h"
 
 #define CRASH_MASS 4.321
 #define HANG_MASS 4.322
