@@ -11,11 +11,9 @@ last message. The master's loop for this path is `cosim.controller_fmu_loop`.
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import json
 import os
-import shutil
 import tempfile
 import zipfile
 from collections.abc import Callable
@@ -26,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cosim.errors import FailureError
-from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract
+from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract, release
 
 if TYPE_CHECKING:
     from cosim.scenario import Scenario
@@ -327,16 +325,7 @@ class ControllerFmu:
     def close(self) -> None:
         """Terminate and free the instance and remove the extracted folder; safe to call twice."""
         fmu, self._fmu = self._fmu, None
-        try:
-            if fmu is not None and getattr(fmu, "component", None):
-                if self._initialised:
-                    with contextlib.suppress(Exception):
-                        fmu.terminate()
-                fmu.freeInstance()
-            elif fmu is not None:
-                fmu.freeLibrary()
-        finally:
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+        release(fmu, self._initialised, self._unzipdir)
 
     def __enter__(self) -> ControllerFmu:
         return self

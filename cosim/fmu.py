@@ -8,12 +8,10 @@ buffers: fmpy's `getReal`/`setReal` allocate new ones on every call.
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import difflib
 import math
 import os
-import shutil
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -23,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 from fmpy.fmi1 import FMICallException
 
 from cosim.errors import FailureError
-from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract
+from cosim.fmu_archive import FmuFileError, binary_entry, check_archive, describe, extract, release
 
 if TYPE_CHECKING:
     from cosim.scenario import Scenario
@@ -395,17 +393,7 @@ class Plant:
     def close(self) -> None:
         """Terminate and free the instance and remove the extracted folder; safe to call twice."""
         fmu, self._fmu = self._fmu, None
-        try:
-            if fmu is not None and getattr(fmu, "component", None):
-                if self._initialised:
-                    # the instance may already be in an error state; freeing is what matters
-                    with contextlib.suppress(Exception):
-                        fmu.terminate()
-                fmu.freeInstance()  # also unloads the library
-            elif fmu is not None:
-                fmu.freeLibrary()  # instantiation failed: no instance, but the library is loaded
-        finally:
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+        release(fmu, self._initialised, self._unzipdir)
 
     def __enter__(self) -> Plant:
         return self

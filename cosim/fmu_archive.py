@@ -4,6 +4,8 @@ and what was expected (fmpy raises plain Exceptions, or silently rewrites such e
 
 from __future__ import annotations
 
+import contextlib
+import shutil
 import zipfile
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -85,3 +87,19 @@ def extract(path: Path, folder: str) -> None:
     except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions, zipfile and the OS their own
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise FmuFileError(f"{path.name}: cannot extract the FMU: {reason}") from None
+
+
+def release(fmu: Any, initialised: bool, folder: str | Path) -> None:
+    """Terminate (when initialised) and free an fmpy FMU instance, then remove its extracted folder;
+    `fmu` None (already released) only removes the folder."""
+    try:
+        if fmu is not None and getattr(fmu, "component", None):
+            if initialised:
+                # the instance may already be in an error state; freeing is what matters
+                with contextlib.suppress(Exception):
+                    fmu.terminate()
+            fmu.freeInstance()  # also unloads the library
+        elif fmu is not None:
+            fmu.freeLibrary()  # instantiation failed: no instance, but the library is loaded
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
