@@ -20,11 +20,16 @@ double motor_cogging(const MotorParameters *p, double x) {
     if (xi < 0.0) xi += p->cogging_period;
     xi *= table_period / p->cogging_period;
     if (!(xi < table_period)) xi = 0.0;
-    int lo = 0, hi = COGGING_ROWS - 1;
-    while (hi - lo > 1) {
-        const int mid = (lo + hi) / 2;
-        if (COGGING_X[mid] <= xi) lo = mid; else hi = mid;
-    }
+    /* the bracket COGGING_X[lo] <= xi < COGGING_X[lo + 1] (unique: the positions increase strictly),
+     * started from where an evenly spaced table would have it and corrected by steps: the same
+     * bracket a bisection finds, in a step or two instead of six unpredictable branches (the
+     * lookup was half of the plant's time) */
+    int lo = (int)(xi / table_period * (COGGING_ROWS - 1));
+    if (lo > COGGING_ROWS - 2) lo = COGGING_ROWS - 2;
+    if (lo < 0) lo = 0;
+    while (lo > 0 && COGGING_X[lo] > xi) lo--;
+    while (lo < COGGING_ROWS - 2 && COGGING_X[lo + 1] <= xi) lo++;
+    const int hi = lo + 1;
     /* cog = scale * (I_lo + w (I_hi - I_lo)) */
     const double w = (xi - COGGING_X[lo]) / (COGGING_X[hi] - COGGING_X[lo]);
     return p->cogging_scale * (COGGING_Y[lo] + w * (COGGING_Y[hi] - COGGING_Y[lo]));
