@@ -6,11 +6,13 @@ from __future__ import annotations
 import json
 import re
 import zipfile
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 from export_fmu_builds import controller_fmu
 
+import models
 from cosim.cli import cli
 
 
@@ -48,6 +50,9 @@ def test_export_writes_the_c_sources_and_the_fmu_and_prints_the_memory(runner, t
     assert lines[3:] == [f"FMU (FMI 3.0): {fmu}"]
     with zipfile.ZipFile(fmu) as archive:
         names = set(archive.namelist())
+        glue = {name: archive.read(f"sources/{name}") for name in ("fmi3Functions.c", "fmi3Unsupported.c")}
+    for name, text in glue.items():  # the plants' glue itself, not a copy of it
+        assert text == (Path(models.__file__).parent / "src" / name).read_bytes(), name
     assert {"modelDescription.xml", "resources/controller.json", "sources/buildDescription.xml"} <= names
     assert {
         "sources/eompc.c",
