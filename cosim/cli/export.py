@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import re
 import tempfile
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import click
 
 from cosim.cli.common import UsageFailure, load_scenario
-from cosim.scenario import KINDS
+from cosim.scenario import KINDS, Scenario
 
 EXPORT_KINDS = ("offset-free-eompc", "eompc")
 _VERSIONS = {"2": (2,), "3": (3,), "both": (2, 3)}
@@ -26,6 +26,20 @@ def fmu_name(scenario: str, kind: str, fmi_version: int) -> str:
 @click.argument("scenario", default="motor", metavar="[SCENARIO]")
 @click.option("--controller", "kind", type=click.Choice(KINDS), help="Controller (default: the scenario's).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a scenario key (repeatable).")
+@click.option(
+    "--model",
+    "model_file",
+    type=click.Path(path_type=Path),
+    help="Controller model file ([model] dt, A, B, C; [friction]), e.g. from `cosim identify`.",
+)
+@click.option(
+    "--plant-fmu",
+    "fmu",
+    type=click.Path(path_type=Path),
+    help="With --ssp: the plant FMU of the system (FMI 2.0; default: the scenario's).",
+)
+@click.option("--input", "input_name", metavar="NAME", help="With --plant-fmu: its variable of the motor current [A].")
+@click.option("--output", "output_name", metavar="NAME", help="With --plant-fmu: its measured position [m].")
 @click.option(
     "--out",
     type=click.Path(path_type=Path),
@@ -49,6 +63,10 @@ def export(
     scenario: str,
     kind: str | None,
     sets: tuple[str, ...],
+    model_file: Path | None,
+    fmu: Path | None,
+    input_name: str | None,
+    output_name: str | None,
     out: Path | None,
     build_fmus: bool,
     fmi_version: str,
@@ -73,12 +91,16 @@ def export(
       cosim export motor --controller eompc --out build/motor-eompc
       cosim export paper --no-fmu
       cosim export paper --ssp
+      cosim export --model my_axis.toml --ssp --plant-fmu my_axis.fmu --input i_q --output x_load
     """
     from cosim.export.fmu import build_controller_fmu
     from cosim.export.generate import export_c
     from cosim.scenario import ScenarioError
 
-    s = load_scenario(scenario, sets)
+    plant = PlantChoice(fmu, input_name, output_name)
+    if fmu is None and (input_name or output_name):
+        raise UsageFailure("--input/--output: expected --plant-fmu with them (they name its variables)")
+    s = plant.mapped(load_scenario(scenario, sets, model_file, fmu))
     kind = kind or s.controller.kind
     if kind not in EXPORT_KINDS:
         raise UsageFailure(f"--controller {kind}: only the EOMPC kinds are exported ({', '.join(EXPORT_KINDS)})")
@@ -101,22 +123,41 @@ def export(
             build_controller_fmu(exported, version, target)
             click.echo(f"FMU (FMI {version}.0): {target}")
     if write_system:
-        _write_system(scenario, kind, sets, folder)
+        _write_system(scenario, kind, sets, model_file, plant, folder)
+    elif fmu is not None:
+        raise UsageFailure("--plant-fmu: expected --ssp with it (the plant is only part of the SSP system)")
 
 
-def _write_system(scenario: str, kind: str, sets: tuple[str, ...], folder: Path) -> None:
+@dataclass(frozen=True)
+class PlantChoice:
+    """The plant FMU of `--plant-fmu` and the names of its variables (None: the scenario's)."""
+
+    fmu: Path | None
+    input: str | None
+    output: str | None
+
+    def mapped(self, s: Scenario) -> Scenario:
+        from cosim.fmu import map_variables
+
+        return map_variables(s, input=self.input, position=self.output, velocity=None, disturbance=None)
+
+
+def _write_system(
+    scenario: str, kind: str, sets: tuple[str, ...], model_file: Path | None, plant_choice: PlantChoice, folder: Path
+) -> None:
     """The SSP system of the scenario: its plant (FMI 2.0) and a controller FMU for a parallel master."""
     from cosim.export.fmu import build_controller_fmu
     from cosim.export.generate import export_c
     from cosim.export.ssp import write_ssp
     from cosim.master import plant_path
 
+    fmu = plant_choice.fmu
     if any(item.split("=", 1)[0].endswith("input_delay") for item in sets):
-        s = load_scenario(scenario, sets)
+        s = plant_choice.mapped(load_scenario(scenario, sets, model_file, fmu))
     else:
-        s = load_scenario(scenario, (*sets, "controller.input_delay=1"))
+        s = plant_choice.mapped(load_scenario(scenario, (*sets, "controller.input_delay=1"), model_file, fmu))
         click.echo("SSP system: its controller is exported with controller.input_delay = 1 (a parallel master)")
-    plant = plant_path(replace(s, plant=replace(s.plant, fmi_version=2)))
+    plant = plant_path(replace(s, plant=replace(s.plant, fmi_version=2)), fmu)
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as work:  # the FMU goes into the .ssp
         system_c = export_c(s, kind, Path(work) / "c")
         controller = build_controller_fmu(system_c, 2, Path(work) / fmu_name(s.name, kind, 2))

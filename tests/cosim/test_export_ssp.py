@@ -422,3 +422,34 @@ def test_cosim_export_ssp_runs_in_libcosim_as_cosim_run_with_the_delay(tmp_path:
     result = master.run(sc.load("paper", ["controller.input_delay=1"]), logs=[], actuation_delay=1)
     _check_equal(run, result.arrays, list(result.arrays["current_computed"]), CURRENT_TOL)
     assert result.summary.rms_error_true_m < 1e-6
+
+
+def test_cosim_export_ssp_of_a_plant_fmu_and_an_identified_model(tmp_path: Path) -> None:
+    """The bring-your-own-FMU path: `--model` (the controller's model file) and `--plant-fmu` with its
+    variable names; the system in libcosim ends on the target (within 10 um, noise off)."""
+    _libcosimpy()
+    from importlib import resources
+
+    model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
+    plant = models.ensure_fmu("flexible_axis", 2)
+    cmd = [sys.executable, "-c", "from cosim.entry import main; main()", "export", "flexible", "--no-fmu", "--ssp"]
+    cmd += ["--model", model, "--plant-fmu", str(plant), "--input", "motor_current", "--output", "load_position"]
+    cmd += ["--set", "controller.by_kind.offset-free-eompc.n_min=5", "--set", "noise.std=0", "--out", str(tmp_path)]
+    subprocess.run(cmd, capture_output=True, text=True, check=True)
+    run = run_ssp(tmp_path / "flexible_offset-free-eompc.ssp")
+    assert abs(run.position[-1] - 0.2) < 1e-5
+    with zipfile.ZipFile(tmp_path / "flexible_offset-free-eompc.ssp") as archive:
+        assert "resources/plant.fmu" in archive.namelist()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--plant-fmu", "x.fmu"], "--plant-fmu: expected --ssp with it"),
+        (["--input", "u"], "--input/--output: expected --plant-fmu with them"),
+    ],
+)
+def test_export_plant_options_without_their_partner_are_refused(args: list[str], message: str, tmp_path: Path) -> None:
+    cmd = [sys.executable, "-c", "from cosim.entry import main; main()", "export", "paper", "--no-fmu"]
+    done = subprocess.run([*cmd, *args, "--out", str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
