@@ -3,10 +3,34 @@ imported, so that Ctrl-C, SIGTERM or SIGHUP at any moment give one line and exit
 
 from __future__ import annotations
 
+import os
 import sys
+from typing import Any
+
+
+def _stopped_while_starting(exc: BaseException) -> None:
+    from cosim import interrupts
+
+    signum = interrupts.signum_of(exc)
+    sys.stderr.write(f"Error: interrupted by {interrupts.signal_name(signum)} while starting\n")
+    sys.stderr.flush()
+
+
+def _unraisable_while_starting(unraisable: Any) -> None:
+    """A stop signal that lands in a callback of the import machinery (a weakref's `cb` of
+    importlib's module locks) cannot propagate: Python would print it with a traceback and go on.
+    While starting there is nothing to clean up yet, so it ends the process with the one line."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        from cosim import interrupts
+
+        _stopped_while_starting(unraisable.exc_value)
+        os._exit(interrupts.exit_code(interrupts.signum_of(unraisable.exc_value)))
+    sys.__unraisablehook__(unraisable)
 
 
 def main() -> None:
+    previous = sys.unraisablehook
+    sys.unraisablehook = _unraisable_while_starting
     try:
         from cosim import interrupts
 
@@ -15,7 +39,8 @@ def main() -> None:
     except KeyboardInterrupt as exc:  # while Python imports the command line
         from cosim import interrupts
 
-        signum = interrupts.signum_of(exc)
-        sys.stderr.write(f"Error: interrupted by {interrupts.signal_name(signum)} while starting\n")
-        sys.exit(interrupts.exit_code(signum))
+        _stopped_while_starting(exc)
+        sys.exit(interrupts.exit_code(interrupts.signum_of(exc)))
+    finally:
+        sys.unraisablehook = previous
     cli_main()

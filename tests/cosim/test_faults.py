@@ -182,3 +182,17 @@ def test_sigterm_to_a_sweep_worker_stops_the_sweep(cosim, tmp_path):
     assert not worker.is_running()
     assert (out / "results.csv").read_text().count("\n") == 1  # the header only: the stopped run is not a row
     assert cosim.tmp_left() == []
+
+
+def test_a_stop_signal_lost_in_an_import_callback_still_ends_with_one_line():
+    """A signal that lands in a weakref callback of importlib (seen once in CI: 'Exception ignored in
+    <function _get_module_lock.<locals>.cb>' with a traceback) cannot propagate; while starting, the
+    console script's unraisable hook turns it into the one line and the signal's exit code."""
+    code = (
+        "import types; from cosim import entry, interrupts; "
+        "entry._unraisable_while_starting(types.SimpleNamespace(exc_value=interrupts.Interrupted(15))); "
+        "print('not reached')"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 143
+    assert done.stderr == "Error: interrupted by SIGTERM while starting\n" and done.stdout == ""
