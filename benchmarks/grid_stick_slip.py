@@ -5,10 +5,12 @@ gives the worst over the seeds of: the true RMS error over the last 0.5 s, |erro
 arrival, the settling time inside 2 um counted from the requested arrival, and the energy, with the
 targets of issue 11 (RMS <= max(1.5 um, 3 noise std), arrival <= 50 um, settled <= 0.2 s after).
 
-    python benchmarks/grid_stick_slip.py [--seeds 10] [--full]
+    python benchmarks/grid_stick_slip.py [--seeds 10] [--full] [--cases "NAME,NAME"]
 
 `--full` adds the one-factor-at-a-time corners of the class (moves 10 um .. 0.24 m both ways, motion
-times, mass +-20 %, damping +-30 %, Coulomb +-30 %, breakaway up to +50 %, cogging x0..x2, noise).
+times, mass +-20 %, damping +-30 %, Coulomb +-30 %, breakaway up to +50 %, cogging x0..x2, noise) and
+two joint corners (Coulomb -30 % and +30 %, each with a breakaway 50 % above it). `--cases` runs only
+the named cases (of either table), e.g. the issue's 10 seeds on the failing ones.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ FULL: dict[str, list[str]] = {
     "Coulomb 0.21 A": [P + "coulomb_current=0.21", P + "static_current=0.21"],
     "Coulomb 0.39 A": [P + "coulomb_current=0.39", P + "static_current=0.39"],
     "breakaway 0.45 A": [P + "static_current=0.45"],
+    "Coulomb 0.21 A with breakaway 0.315 A": [P + "coulomb_current=0.21", P + "static_current=0.315"],
+    "Coulomb 0.39 A with breakaway 0.585 A": [P + "coulomb_current=0.39", P + "static_current=0.585"],
     "cogging x0": [P + "cogging_scale=0"],
     "cogging x2": [P + "cogging_scale=2"],
     "pole pitch 20 mm": [P + "cogging_period=0.02"],
@@ -85,12 +89,23 @@ def grid(cases: dict[str, list[str]], seeds: int) -> dict[str, Worst]:
     return out
 
 
+def select(names: str) -> dict[str, list[str]]:
+    """The cases named in ``names`` (comma-separated), in that order; an unknown name is an error."""
+    known = {**LISTED, **FULL}
+    wanted = [name.strip() for name in names.split(",") if name.strip()]
+    unknown = [name for name in wanted if name not in known]
+    if unknown:
+        raise SystemExit(f"--cases: expected names of the grid's cases but found {', '.join(map(repr, unknown))}")
+    return {name: known[name] for name in wanted}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--full", action="store_true")
+    parser.add_argument("--cases", default="", help="comma-separated case names (of either table)")
     args = parser.parse_args()
-    cases = {**LISTED, **(FULL if args.full else {})}
+    cases = select(args.cases) if args.cases else {**LISTED, **(FULL if args.full else {})}
     head = "true RMS [um] | error at arrival [um] | settled after arrival [s] | energy [A^2] | meets"
     print(f"| case (worst of {args.seeds} seeds) | {head} |")
     print("| --- | --- | --- | --- | --- | --- |")
