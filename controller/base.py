@@ -18,6 +18,7 @@ from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
 from .estimator import design_estimator, with_known_inputs
 from .friction import FrictionModel
+from .landing import Landing
 from .model import LTIModel, as_matrix, augment, with_input_delay
 from .mpc import OffsetFreeMPCPlanner
 from .plan import Planner, PlannerSetup
@@ -218,6 +219,7 @@ class Controller:
             sample[n] = x_hat[n]
             if u_hold is not None:
                 u = np.full(1, u_hold)
+            friction.last_input = float(u[0])  # a breakaway's current tells the friction level
         sample[sl_u] = u
         u_ref = self._input_target @ sample
         n_inputs = self._n_inputs
@@ -254,11 +256,20 @@ def _friction_model(
     rows = np.zeros((2, model.n + nd))
     rows[0] = augment(model, settings.bd, settings.cd, disturbance=True).C[0]
     rows[1, : plant.n] = (plant.C @ (plant.A - np.eye(plant.n)))[0] / plant.dt
+    landing = None
+    if settings.friction_landing:
+        if model.n != plant.n:
+            raise SettingsError(f"friction_landing: expected input_delay = 0 but found {settings.input_delay}")
+        try:
+            landing = Landing(plant, float(settings.friction_hold_band))
+        except ValueError as exc:
+            raise SettingsError(str(exc)) from exc
     return FrictionModel(
         float(settings.friction_coulomb),
         float(settings.friction_hold_band),
         float(settings.friction_rest_velocity),
         rows,
+        landing,
     )
 
 

@@ -24,6 +24,9 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   of the measurements since the hold began is off the set point by more than ``hold_band`` and by
   more than 5 standard errors of that mean (a carriage stuck off target, or pushed away): then the
   correction is planned as a move.
+- **landing** (opt-in, ``friction_landing``; :mod:`controller.landing`): after the arrival, a carriage
+  that breaks away from rest (its measurement jumps) is landed on the set point from the motion
+  instead of being corrected by the plan, and then held.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .landing import Landing
 
 __all__ = ["FrictionModel"]
 
@@ -59,8 +64,16 @@ def _sign(value: float) -> float:
 class FrictionModel:
     """The known friction disturbance of each sample (single input and output) and the hold state."""
 
-    def __init__(self, coulomb: float, hold_band: float, rest_velocity: float, rows: NDArray[np.float64]):
-        """``rows`` (2, n + 1): the estimated output and velocity on the augmented estimate [x^; d^]."""
+    def __init__(
+        self,
+        coulomb: float,
+        hold_band: float,
+        rest_velocity: float,
+        rows: NDArray[np.float64],
+        landing: Landing | None = None,
+    ):
+        """``rows`` (2, n + 1): the estimated output and velocity on the augmented estimate [x^; d^];
+        ``landing``: land a carriage that breaks away after the arrival (:mod:`controller.landing`)."""
         self.coulomb, self.hold_band, self.rest_velocity = coulomb, hold_band, rest_velocity
         self._rows = rows
         self._d_index = rows.shape[1] - 1
@@ -71,11 +84,16 @@ class FrictionModel:
         self.direction = 0.0  # of the last motion
         self.known = 0.0
         """The known disturbance of the last sample (to add to its input in the next estimate)."""
+        self.landing = landing
+        self.last_input = 0.0
+        """The input of the last sample (the controller sets it): a breakaway's tells the friction."""
 
     def reset(self) -> None:
         """At rest, held (the start of a run)."""
         self._start_hold()
-        self.level, self.direction, self.known = self.coulomb, 0.0, 0.0
+        self.level, self.direction, self.known, self.last_input = self.coulomb, 0.0, 0.0, 0.0
+        if self.landing is not None:
+            self.landing.reset()
 
     def _hold_broken(self, y: float, y_ref: float) -> bool:
         """Add a measurement to the hold's; True when their mean is significantly off the set point."""
@@ -106,6 +124,18 @@ class FrictionModel:
         y_hat, speed = (self._rows @ x_hat).tolist()
         d_hat = float(x_hat[self._d_index])
         error = y_ref - y_hat
+        landing = self.landing
+        if landing is not None:
+            if k_star > 0:
+                landing.reset()
+            elif not self.holding:
+                step = landing.step(y, y_ref, speed, self.rest_velocity, self.last_input, self.level)
+                if step is not None:
+                    acting, u, landed = step
+                    self.known = acting - d_hat  # the estimator sees the acting disturbance
+                    if landed:
+                        self._start_hold()
+                    return self.known, u
         self._update_hold(error, speed, y, y_ref, k_star)
         if self.holding:
             half = 0.5 * self.coulomb

@@ -211,6 +211,7 @@ class ControllerSettings:
         "friction_coulomb": ARRAY,
         "friction_hold_band": ARRAY,
         "friction_rest_velocity": ARRAY,
+        "friction_landing": bool,
         "input_delay": int,
     }
     """As :attr:`EstimatorSettings.TOML_TYPES`; ``estimator`` is a sub-table."""
@@ -275,6 +276,11 @@ class ControllerSettings:
     friction_rest_velocity: Any = 1.0e-3
     """With ``friction_coulomb``: estimated speed (output units/s) below which the carriage is at rest."""
 
+    friction_landing: bool = False
+    """With ``friction_coulomb``: land a carriage that breaks away from rest after the arrival on the set
+    point from the motion (:mod:`controller.landing`; rigid axis model, ``input_delay`` 0; not exported
+    to C yet). Off (the default): the planner corrects it."""
+
     input_delay: int = 0
     """Samples from a computed input to the plant: 0 when the input computed from y_k acts over
     [t_k, t_k+1] (``cosim run``); 1 for a drive that applies it at t_k+1, or a parallel (Jacobi)
@@ -301,5 +307,7 @@ class ControllerSettings:
         if not isinstance(self.estimator, EstimatorSettings):
             raise SettingsError(f"estimator: expected an EstimatorSettings but found {type(self.estimator).__name__}")
         _check_friction(self.friction_coulomb, self.friction_hold_band, self.friction_rest_velocity)
+        if not isinstance(self.friction_landing, bool):
+            raise SettingsError(f"friction_landing: expected True or False but found {self.friction_landing!r}")
         if not isinstance(self.warm_start, bool):
             raise SettingsError(f"warm_start: expected True or False but found {self.warm_start!r}")

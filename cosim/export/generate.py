@@ -162,6 +162,8 @@ def export_c(scenario: Scenario, kind: str | None, out_dir: Path) -> CExport:
     if spec.kind not in EXPORT_KINDS:
         raise ExportError(f"--controller: expected one of {', '.join(EXPORT_KINDS)} to export but found {spec.kind!r}")
     ctrl = build_controller(scenario, spec.kind)
+    if ctrl.friction is not None and ctrl.friction.landing is not None:
+        raise ExportError("friction_landing: expected false to export (the C step has no landing yet) but found true")
     try:
         tables = controller_tables(ctrl)
     except Exception as exc:  # a SettingsError naming what cannot be exported

@@ -1,0 +1,105 @@
+"""controller.landing (``friction_landing``): a carriage that breaks away from rest after the arrival is
+landed on the set point from the motion. Unit checks of its physics on the paper's model, and runs of
+the stick-slip `motor` plant (real FMU, real solver) with the landing on and off."""
+
+import math
+
+import numpy as np
+import pytest
+
+import controller as ctl
+from benchmarks.grid_stick_slip import FULL, LISTED, Worst
+from controller.landing import Landing
+from cosim import scenario as sc
+from cosim.export.generate import ExportError, export_c
+
+ON = "controller.by_kind.offset-free-eompc.friction_landing=true"
+
+
+def landing():
+    return Landing(ctl.PAPER_MODEL, 1e-6)
+
+
+def test_the_physics_comes_from_the_model():
+    """alpha from the velocity pole 0.8311 (18.5 /s), k = C B / phi2(dt), phi1 and phi2 of a constant force."""
+    land = landing()
+    assert land.alpha == pytest.approx(-math.log(0.8311) / 0.01, rel=1e-12)
+    assert land.phi1 == pytest.approx((1.0 - math.exp(-land.alpha * 0.01)) / land.alpha, rel=1e-12)
+    assert land.phi2 == pytest.approx((0.01 - land.phi1) / land.alpha, rel=1e-12)
+    assert land.gain == pytest.approx(0.0144 * 0.0156 / land.phi2, rel=1e-12)
+
+
+def test_nothing_happens_while_the_carriage_rests():
+    """At rest 18 um off with 0.5 um noise: the measurements stay put, so no landing starts."""
+    land, rng = landing(), np.random.default_rng(3)
+    for _ in range(50):
+        y = 18e-6 + 0.5e-6 * rng.standard_normal()
+        assert land.step(y, 0.0, 0.0, 1e-3, -0.4, 0.3) is None
+    assert not land.active
+
+
+def test_a_breakaway_is_stopped_on_the_set_point_by_its_own_physics():
+    """Stuck at 18 um, the carriage jumps to 4 um in one sample under -0.44 A: the landing input makes a
+    carriage with the model's physics and the disturbance the jump implies stop within 0.2 um of 0."""
+    land = landing()
+    for _ in range(3):
+        assert land.step(18e-6, 0.0, 0.0, 1e-3, -0.44, 0.3) is None
+    acting, u, landed = land.step(4e-6, 0.0, -2e-3, 1e-3, -0.44, 0.3)
+    assert landed and not land.active
+    speed = 14e-6 * land.phi1 / land.phi2  # towards the set point
+    assert acting == pytest.approx(-(14e-6 / land.phi2 / land.gain - 0.44), rel=1e-12)
+    # integrate v' = k (u + d) - alpha v from x = 4 um, v = -speed until it stops (fine steps)
+    x, v, h = 4e-6, -speed, 1e-7
+    while v < 0.0:
+        v += (land.gain * (u + acting) - land.alpha * v) * h
+        x += v * h
+    assert abs(x) < 0.2e-6
+
+
+def test_a_carriage_past_the_set_point_is_braked_by_friction_alone():
+    land = landing()
+    for _ in range(3):
+        land.step(18e-6, 0.0, 0.0, 1e-3, -0.44, 0.3)
+    acting, u, landed = land.step(-2e-6, 0.0, -2e-3, 1e-3, -0.44, 0.3)
+    assert landed
+    assert u + acting == pytest.approx(+0.3, rel=1e-9)  # u + cog = 0: only the friction -sign(v) Fc acts
+
+
+def test_settings_name_what_is_wrong():
+    with pytest.raises(ctl.SettingsError, match=r"^friction_landing: expected True or False but found 1$"):
+        ctl.ControllerSettings(friction_coulomb=0.3, friction_landing=1)
+    delayed = ctl.ControllerSettings(friction_coulomb=0.3, friction_landing=True, input_delay=1)
+    with pytest.raises(ctl.SettingsError, match=r"^friction_landing: expected input_delay = 0 but found 1$"):
+        ctl.make_controller("offset-free-eompc", ctl.PAPER_MODEL, delayed)
+
+
+def test_the_default_builds_no_landing_and_the_c_export_refuses_one(tmp_path):
+    tuned = ctl.ControllerSettings(friction_coulomb=0.3)
+    friction = ctl.make_controller("offset-free-eompc", ctl.PAPER_MODEL, tuned).friction
+    assert friction is not None and friction.landing is None
+    with pytest.raises(ExportError, match=r"^friction_landing: expected false to export"):
+        export_c(sc.load("motor", [ON]), None, tmp_path)
+
+
+def test_a_breakaway_above_the_coulomb_level_is_landed():
+    """Breakaway 0.36 A (1.2 Fc): 8.1 um RMS with the planner's correction (seed 1); with the landing 8 of
+    the 10 seeds meet the targets (RMS <= 1.5 um, settled inside 2 um 0.2 s after the arrival; seed 3
+    lands 5.7 um past the set point, a 2.5-sigma measurement at the landing, seed 8 holds 1.6 um RMS)."""
+    off = Worst()
+    off.add(LISTED["breakaway 0.36 A"], 1)
+    meeting = 0
+    for seed in range(1, 11):
+        on = Worst()
+        on.add([*LISTED["breakaway 0.36 A"], ON], seed)
+        meeting += on.ok()
+    assert off.rms > 5e-6 and meeting >= 8
+
+
+def test_a_coulomb_level_below_the_modelled_one_no_longer_cycles():
+    """Coulomb 0.21 A against Fc^ = 0.30 A: a 20.7 um limit cycle without the landing (seed 1), at most
+    2 um RMS with it (seeds 1-3)."""
+    off, on = Worst(), Worst()
+    off.add(FULL["Coulomb 0.21 A"], 1)
+    for seed in (1, 2, 3):
+        on.add([*FULL["Coulomb 0.21 A"], ON], seed)
+    assert off.rms > 15e-6 and on.rms <= 2e-6
