@@ -77,6 +77,8 @@ class Landing:
         """k: acceleration per unit input (output units/s^2)."""
         self.jump = _JUMP * hold_band
         self.active = False
+        self.landings = 0
+        """Breakaways landed since the controller was built (a diagnostic)."""
         self.reset()
 
     def reset(self) -> None:
@@ -120,6 +122,7 @@ class Landing:
                 return None
             s = 1.0 if jump > 0.0 else -1.0
             self.active, self._samples, self._s = True, 0, s
+            self.landings += 1
             self._a = abs(jump) / self.phi2  # net acceleration of the breakaway sample, along s
             self._v = abs(jump) * self.phi1 / self.phi2
             self._u = s * last_input  # the breakaway input, along s

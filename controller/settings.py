@@ -278,8 +278,8 @@ class ControllerSettings:
 
     friction_landing: bool = False
     """With ``friction_coulomb``: land a carriage that breaks away from rest after the arrival on the set
-    point from the motion (:mod:`controller.landing`; rigid axis model, ``input_delay`` 0; not exported
-    to C yet). Off (the default): the planner corrects it."""
+    point from the motion (:mod:`controller.landing`; a rigid axis model, ``input_delay`` 0). Off (the
+    default): the planner corrects it."""
 
     input_delay: int = 0
     """Samples from a computed input to the plant: 0 when the input computed from y_k acts over

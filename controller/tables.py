@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import fallback, friction, qp
+from . import fallback, friction, landing, qp
 from .base import Controller
 from .eompc import EnergyOptimalPlanner
 from .errors import SettingsError
@@ -109,6 +109,12 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
         scalars.update(entry=friction._ENTRY, significance=friction._SIGNIFICANCE, decay=friction._DECAY)
         scalars.update(floor=friction._FLOOR, min_hold_samples=float(friction._MIN_HOLD_SAMPLES))
         arrays["friction_rows"] = fm._rows
+        if fm.landing is not None:  # controller.landing: its physics and constants
+            land = fm.landing
+            scalars.update(landing=1.0, land_dt=land.dt, land_alpha=land.alpha, land_phi1=land.phi1)
+            scalars.update(land_phi2=land.phi2, land_gain=land.gain, land_jump=land.jump)
+            scalars.update(land_spreads=landing._SPREADS, land_brake=landing._BRAKE, land_reach=landing._REACH)
+            scalars.update(land_max_samples=float(landing._MAX_SAMPLES))
     tables = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in arrays.items()}
     return ControllerTables(ctrl.kind, sizes, scalars, tables)
 

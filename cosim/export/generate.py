@@ -134,6 +134,10 @@ def _config(tables: ControllerTables, scenario: str) -> str:
     for name in friction:
         lines.append(f"#define EOMPC_{name.upper()} {c_literal(k.get(name, 0.0))}")
     lines.append(f"#define EOMPC_MIN_HOLD_SAMPLES {int(k.get('min_hold_samples', 0))}")
+    lines.append(f"#define EOMPC_LANDING {int(k.get('landing', 0))} /* controller.landing (friction_landing) */")
+    for name in ("dt", "alpha", "phi1", "phi2", "gain", "jump", "spreads", "brake", "reach"):
+        lines.append(f"#define EOMPC_LAND_{name.upper()} {c_literal(k.get('land_' + name, 0.0))}")
+    lines.append(f"#define EOMPC_LAND_MAX_SAMPLES {int(k.get('land_max_samples', 0))}")
     lines += ["#endif", ""]
     return "\n".join(lines)
 
@@ -162,8 +166,6 @@ def export_c(scenario: Scenario, kind: str | None, out_dir: Path) -> CExport:
     if spec.kind not in EXPORT_KINDS:
         raise ExportError(f"--controller: expected one of {', '.join(EXPORT_KINDS)} to export but found {spec.kind!r}")
     ctrl = build_controller(scenario, spec.kind)
-    if ctrl.friction is not None and ctrl.friction.landing is not None:
-        raise ExportError("friction_landing: expected false to export (the C step has no landing yet) but found true")
     try:
         tables = controller_tables(ctrl)
     except Exception as exc:  # a SettingsError naming what cannot be exported

@@ -1,6 +1,7 @@
 """controller.landing (``friction_landing``): a carriage that breaks away from rest after the arrival is
 landed on the set point from the motion. Unit checks of its physics on the paper's model, and runs of
-the stick-slip `motor` plant (real FMU, real solver) with the landing on and off."""
+the stick-slip `motor` plant (real FMU, real solver) with the landing on and off. The exported C step
+mirrors it: tests/cosim/test_export_c_grid.py replays a landing run."""
 
 import math
 
@@ -10,8 +11,6 @@ import pytest
 import controller as ctl
 from benchmarks.grid_stick_slip import FULL, LISTED, Worst
 from controller.landing import Landing
-from cosim import scenario as sc
-from cosim.export.generate import ExportError, export_c
 
 ON = "controller.by_kind.offset-free-eompc.friction_landing=true"
 
@@ -73,12 +72,10 @@ def test_settings_name_what_is_wrong():
         ctl.make_controller("offset-free-eompc", ctl.PAPER_MODEL, delayed)
 
 
-def test_the_default_builds_no_landing_and_the_c_export_refuses_one(tmp_path):
+def test_the_default_builds_no_landing():
     tuned = ctl.ControllerSettings(friction_coulomb=0.3)
     friction = ctl.make_controller("offset-free-eompc", ctl.PAPER_MODEL, tuned).friction
     assert friction is not None and friction.landing is None
-    with pytest.raises(ExportError, match=r"^friction_landing: expected false to export"):
-        export_c(sc.load("motor", [ON]), None, tmp_path)
 
 
 def test_a_breakaway_above_the_coulomb_level_is_landed():
@@ -103,3 +100,27 @@ def test_a_coulomb_level_below_the_modelled_one_no_longer_cycles():
     for seed in (1, 2, 3):
         on.add([*FULL["Coulomb 0.21 A"], ON], seed)
     assert off.rms > 15e-6 and on.rms <= 2e-6
+
+
+def test_the_c_step_lands_as_python_does(tmp_path):
+    """The exported C step replays a landing run (breakaway 0.36 A, seed 1): the landing is taken at the
+    same samples and the currents agree within 1e-9 A."""
+    from cosim import master
+    from cosim import scenario as sc
+    from cosim.export.binding import CStep
+    from cosim.export.generate import export_c
+
+    scenario = sc.load("motor", [*LISTED["breakaway 0.36 A"], ON])
+    a = master.run(scenario, logs=[]).arrays
+    y, y_ref, k_star = a["position_measured"], a["position_ref"], a["k_star"].astype(int)
+    py = master.build_controller(scenario, "offset-free-eompc")
+    py.reset(y[:1])
+    assert py.friction is not None and py.friction.landing is not None
+    worst = 0.0
+    with CStep(export_c(scenario, None, tmp_path / "c")) as step:
+        step.reset(y[:1])
+        for k in range(y.size):
+            p = py.step(y[k : k + 1], ctl.Reference(y_ref[k : k + 1], int(k_star[k])))
+            c = step.step(y[k : k + 1], y_ref[k : k + 1], int(k_star[k]))
+            worst = max(worst, abs(float(c.u[0] - p.u[0])))
+    assert py.friction.landing.landings >= 1 and worst <= 1e-9

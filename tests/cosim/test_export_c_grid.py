@@ -28,6 +28,11 @@ GRID = [
     ("paper", "eompc", ["controller.n_min=10", "moves.0.target=1e-5", "moves.0.motion_time=0.05"]),
     ("motor", "offset-free-eompc", ["controller.by_kind.offset-free-eompc.friction_coulomb=0.2", "noise.std=2e-6"]),
     ("flexible", "offset-free-eompc", ["controller.by_kind.offset-free-eompc.estimator.bandwidth_hz=6"]),
+    (  # controller.landing: breakaways landed (stick-slip above the Coulomb level)
+        "motor",
+        "offset-free-eompc",
+        ["controller.by_kind.offset-free-eompc.friction_landing=true", "plant.parameters.static_current=0.36"],
+    ),
     ("paper", "offset-free-eompc", ["controller.input_delay=2", "controller.estimator.gain=[]", "moves.0.time=0.13"]),
     (
         "motor",

@@ -121,9 +121,16 @@ static int qp_solve(dense_qp *q, int *iterations) {
 
 /* ------------------------------------------------------------------ friction (friction.FrictionModel) */
 
+/* landing.Landing: the measurements at rest (n, first, sum, sum_sq) and the landing in progress */
+typedef struct {
+    int active, n, samples;
+    double first, sum, sum_sq, s, v, a, u, d;
+} landing_state;
+
 typedef struct {
     int holding, count;
-    double first, sum, sum_sq, level, direction, known;
+    double first, sum, sum_sq, level, direction, known, last_input;
+    landing_state land;
 } friction_state;
 
 /* ------------------------------------------------------------------ the controller */
@@ -249,7 +256,8 @@ int eompc_reset(eompc_controller *c, const double *y0) {
     c->hint = NO_HINT;
     c->plan_n = NMAX < NMIN ? NMAX : NMIN, c->plan_kind = 0;
     start_hold(&c->fr);
-    c->fr.level = EOMPC_COULOMB, c->fr.direction = 0.0, c->fr.known = 0.0;
+    c->fr.level = EOMPC_COULOMB, c->fr.direction = 0.0, c->fr.known = 0.0, c->fr.last_input = 0.0;
+    memset(&c->fr.land, 0, sizeof(c->fr.land)); /* Landing.reset */
     return 0;
 }
 
@@ -275,6 +283,92 @@ static int hold_broken(friction_state *f, double y, double y_ref) {
     return off > EOMPC_HOLD_BAND && off > EOMPC_SIGNIFICANCE * sqrt(variance / (n - 1));
 }
 
+#if EOMPC_LANDING
+/* ------------------------------------------------------------------ landing.Landing */
+
+/* Landing._broke_away: track the measurements at rest; the jump of y away from them (0: none). */
+static double broke_away(landing_state *l, double y, double speed) {
+    double mean, spread, jump, threshold, dy;
+    const int n = l->n;
+    if (n >= 1) {
+        mean = l->sum / n;
+        spread = 0.0;
+        if (n >= 3) {
+            spread = l->sum_sq / n - mean * mean;
+            if (spread < 0.0) spread = 0.0;
+            spread = sqrt(spread * n / (n - 1));
+        }
+        jump = y - l->first - mean;
+        threshold = EOMPC_LAND_SPREADS * spread;
+        if (EOMPC_LAND_JUMP >= threshold) threshold = EOMPC_LAND_JUMP;
+        if (fabs(jump) > threshold) {
+            l->n = 0;
+            return jump;
+        }
+    }
+    if (fabs(speed) > EOMPC_REST_VELOCITY) {
+        l->n = 0;
+        return 0.0;
+    }
+    if (l->n == 0) l->first = y, l->sum = 0.0, l->sum_sq = 0.0;
+    dy = y - l->first;
+    l->n += 1;
+    l->sum += dy;
+    l->sum_sq += dy * dy;
+    return 0.0;
+}
+
+/* Landing._towards: the net acceleration (at most most) that brings the speed at the next sample into
+ * the reach of a stop; the speed is predicted. */
+static double towards(landing_state *l, double distance, double v, double most) {
+    const double decay = exp(-EOMPC_LAND_ALPHA * EOMPC_LAND_DT), c = EOMPC_LAND_REACH / EOMPC_LAND_DT;
+    double accel = (2.0 * c * (distance - v * EOMPC_LAND_PHI1) - v * decay) / (EOMPC_LAND_PHI1 + 2.0 * c * EOMPC_LAND_PHI2);
+    if (most < accel) accel = most;
+    l->v = v * decay + accel * EOMPC_LAND_PHI1;
+    return accel;
+}
+
+/* Landing.step: 0 (nothing to land), or 1 with *acting, *u and *landed of this sample. */
+static int landing_step(landing_state *l, double y, double y_ref, double speed, double last_input, double level,
+                        double *acting, double *u, int *landed) {
+    double jump, s, v, a, u_b, k, distance, cog, accel, band, lo, hi;
+    if (!l->active) {
+        jump = broke_away(l, y, speed);
+        if (jump == 0.0) return 0;
+        s = jump > 0.0 ? 1.0 : -1.0;
+        l->active = 1, l->samples = 0, l->s = s;
+        l->a = fabs(jump) / EOMPC_LAND_PHI2;
+        l->v = fabs(jump) * EOMPC_LAND_PHI1 / EOMPC_LAND_PHI2;
+        l->u = s * last_input;
+        l->d = l->a / EOMPC_LAND_GAIN - l->u;
+    }
+    s = l->s, v = l->v, a = l->a, u_b = l->u, k = EOMPC_LAND_GAIN;
+    l->samples += 1;
+    distance = s * (y_ref - y);
+    cog = l->d + level;
+    *landed = 1;
+    if (distance <= 0.0) {
+        accel = a - k * (cog + u_b);
+    } else if (v * v / (2.0 * distance) < v / EOMPC_LAND_DT && l->samples <= EOMPC_LAND_MAX_SAMPLES) {
+        accel = towards(l, distance, v, k * level);
+        *landed = 0;
+    } else {
+        accel = -v * v / (2.0 * distance) + 0.5 * EOMPC_LAND_ALPHA * v;
+    }
+    *u = u_b + (accel - a) / k;
+    if (*landed) {
+        band = EOMPC_LAND_BRAKE * fabs(u_b + cog);
+        lo = -cog - band, hi = -cog + band;
+        if (*u < lo) *u = lo;
+        if (hi < *u) *u = hi;
+        l->active = 0;
+    }
+    *acting = s * l->d;
+    *u = s * *u;
+    return 1;
+}
+#endif /* EOMPC_LANDING */
+
 /* The known disturbance of this sample; *hold = 1 and *u_hold the input when held. */
 static double friction_disturbance(friction_state *f, const double *x_hat, double y, double y_ref, int k_star,
                                    int *hold, double *u_hold) {
@@ -282,6 +376,18 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
     const double d_hat = x_hat[NA - 1], error = y_ref - y_hat;
     double direction, half;
     int moving;
+#if EOMPC_LANDING
+    double acting, u;
+    int landed;
+    if (k_star > 0) {
+        memset(&f->land, 0, sizeof(f->land));
+    } else if (!f->holding && landing_step(&f->land, y, y_ref, speed, f->last_input, f->level, &acting, &u, &landed)) {
+        f->known = acting - d_hat; /* the estimator sees the acting disturbance */
+        if (landed) start_hold(f);
+        *hold = 1, *u_hold = u;
+        return f->known;
+    }
+#endif
     if (f->holding) { /* _update_hold */
         if (k_star > 0 || hold_broken(f, y, y_ref)) f->holding = 0;
     } else if (k_star == 0 && fabs(error) <= EOMPC_ENTRY * EOMPC_HOLD_BAND && fabs(speed) <= EOMPC_REST_VELOCITY) {
@@ -536,6 +642,9 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
     status = plan(c, v, k_star, &n, u, &e);
     memcpy(c->plan_sample, v, sizeof(v));
     if (hold) u[0] = u_hold;
+#if EOMPC_FRICTION
+    c->fr.last_input = u[0]; /* a breakaway's current tells the friction level */
+#endif
     for (i = 0; i < EOMPC_M; ++i) c->sample[SL_U + i] = u[i];
     for (i = 0; i < EOMPC_M; ++i) out->u[i] = u[i], out->u_ref[i] = dot(eompc_input_target + i * NV, c->sample, NV);
     for (i = 0; i < EOMPC_NX; ++i) out->x_hat[i] = x_hat[i];
