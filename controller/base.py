@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .adaptation import Adaptation
 from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
 from .estimator import design_estimator, with_known_inputs
@@ -156,7 +157,9 @@ class Controller:
                 setup, _weight("ru", settings.ru, model.m), _weight("qy", settings.qy, model.p)
             )
         else:
-            self.planner = EnergyOptimalPlanner(setup, _weight("r", settings.r, model.m), settings.n_min)
+            self.planner = EnergyOptimalPlanner(
+                setup, _weight("r", settings.r, model.m), settings.n_min, settings.n_min_moving
+            )
         # the estimator of Eq. (3)-(4) as one map on the sample vector: x~_k|k = estimate @ v
         self._estimate = np.zeros((layout.na, layout.nv))
         self._estimate[:, layout.sl_x] = est.Mx
@@ -171,6 +174,8 @@ class Controller:
         self._plan_size = setup.plan_size
         self.friction = _friction_model(kind, self.plant_model, model, aug.nd, settings)
         self._in_flight = in_flight
+        self.adaptation = _adaptation(self, settings)
+        self._k_prev = 0
         self.reset(np.zeros(model.p))
 
     def reset(self, y0: ArrayLike) -> None:
@@ -188,6 +193,9 @@ class Controller:
         self.planner.reset()
         if self.friction is not None:
             self.friction.reset()
+        if self.adaptation is not None:
+            self.adaptation.reset()
+        self._k_prev = 0
 
     def step(self, y: ArrayLike, reference: Reference) -> ControlStep:
         """One sample: measurement ``y`` (p,) and ``reference`` in, the input and diagnostics out."""
@@ -207,6 +215,13 @@ class Controller:
         if friction is not None and self._in_flight:
             x_hat[n] -= friction.known
         sample[:na] = x_hat
+        adaptation = self.adaptation
+        if adaptation is not None:
+            if reference.k_star > self._k_prev:
+                adaptation.restart_filters(float(x_hat[n]))
+            elif reference.k_star > 0:
+                adaptation.update(float(x_hat[n]))
+            self._k_prev = reference.k_star
         u_hold = None
         if friction is not None:
             y_now = float(sample[na + m])
@@ -219,6 +234,18 @@ class Controller:
             if u_hold is not None:
                 u = np.full(1, u_hold)
         sample[sl_u] = u
+        if adaptation is not None:
+            if u_hold is None:
+                w = float(u[0])
+                v_hat = adaptation.velocity(x_hat)
+                applied = adaptation.correct(w, v_hat)
+                if reference.k_star > 0:
+                    adaptation.record(applied, v_hat, w)
+                else:
+                    adaptation.pause()
+                u = np.full(1, applied)
+            else:
+                adaptation.pause()
         u_ref = self._input_target @ sample
         n_inputs = self._n_inputs
         elapsed = time.perf_counter() - t0
@@ -260,6 +287,26 @@ def _friction_model(
         float(settings.friction_rest_velocity),
         rows,
     )
+
+
+def _adaptation(ctrl: Controller, settings: ControllerSettings) -> Adaptation | None:
+    """The adaptation of ``settings.adaptation`` (offset-free kinds, input disturbance, SISO, no delay)."""
+    if not settings.adaptation or ctrl.kind == "eompc":
+        return None
+    model = ctrl.model
+    if model.m != 1 or model.p != 1 or ctrl.aug.nd != 1 or settings.bd is not None or ctrl._in_flight:
+        raise SettingsError(
+            "adaptation: expected a single-input single-output model with the input disturbance (bd unset) "
+            f"and no input_delay but found m = {model.m}, p = {model.p}, bd = {settings.bd!r}, "
+            f"input_delay = {settings.input_delay}"
+        )
+    bounds = resolve_bounds(model, settings)
+    if not bounds.e_is_identity:
+        raise SettingsError("adaptation: expected bounds on the current itself (E unset)")
+    row = np.zeros(model.n + 1)  # the estimated velocity C (A - I) x / dt on x~ = [x; d]
+    row[: model.n] = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
+    u_range = (float(bounds.lo_u[0]), float(bounds.hi_u[0]))
+    return Adaptation((model.A, model.B, model.C), ctrl._estimate, ctrl.layout.na + model.m, row, u_range)
 
 
 def make_controller(kind: str, model: LTIModel, settings: ControllerSettings | None = None) -> Controller:

@@ -100,7 +100,9 @@ def smallest_feasible(feasible: Callable[[int], bool], lowest: int, highest: int
 class EnergyOptimalPlanner:
     """Problems C and D (or A and B with ``nd = 0``) prepared for every N in [N_min, N_max]."""
 
-    def __init__(self, setup: PlannerSetup, R: NDArray[np.float64], n_min: int) -> None:
+    def __init__(
+        self, setup: PlannerSetup, R: NDArray[np.float64], n_min: int, n_min_moving: int | None = None
+    ) -> None:
         plant = setup.model.plant
         n, m, n_max = plant.n, plant.m, setup.n_max
         observability = observability_matrix(plant.A, plant.C)
@@ -114,10 +116,15 @@ class EnergyOptimalPlanner:
             raise SettingsError(
                 f"n_min: expected at least n/m = {n / m:g} samples (to reach rest from any state) but found {n_min}"
             )
+        # raised to n/m (an input delay adds states): "as short as the model allows"
+        n_min_moving = n_min if n_min_moving is None else max(n_min_moving, -(-n // m))
         self.setup, self.n_min, self.n_max = setup, n_min, n_max
+        self.n_min_moving = n_min_moving
+        self.n_low = min(n_min, n_min_moving)
+        """The shortest horizon prepared."""
         predictor = Predictor(setup.model, setup.target, setup.layout, setup.bounds, n_max)
         self.horizons: dict[int, Horizon] = {
-            N: prepare_horizon(setup, predictor, R, N) for N in range(1, n_max + 1) if n_min <= N or n_max == N
+            N: prepare_horizon(setup, predictor, R, N) for N in range(1, n_max + 1) if self.n_low <= N or n_max == N
         }
         self._fallback = LeastViolation(setup, self.horizons[n_max], observability, R)
         self._solvers = QPSolvers(exact={N: h.exact.solver() for N, h in self.horizons.items()})
@@ -148,8 +155,10 @@ class EnergyOptimalPlanner:
         return bool(np.all(y_target <= bounds.hi_y + FEAS_TOL) and np.all(y_target >= bounds.lo_y - FEAS_TOL))
 
     def plan(self, sample: NDArray[np.float64], k_star: int) -> Plan:
-        """Problem D for the sample vector: the plan of the smallest feasible N >= max(K*, N_min)."""
-        N0 = k_star if k_star > self.n_min else self.n_min
+        """Problem D for the sample vector: the plan of the smallest feasible N >= max(K*, N_min), with
+        ``n_min_moving`` in place of N_min while a move is active (K* > 0)."""
+        lowest = self.n_min_moving if k_star > 0 else self.n_min
+        N0 = k_star if k_star > lowest else lowest
         if self.n_max < N0:
             N0 = self.n_max
         if self._fast:

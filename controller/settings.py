@@ -194,6 +194,7 @@ class ControllerSettings:
     TOML_TYPES: ClassVar[Mapping[str, object]] = {
         "n_max": int,
         "n_min": int,
+        "n_min_moving": int,
         "u_min": ARRAY,
         "u_max": ARRAY,
         "y_min": ARRAY,
@@ -212,6 +213,7 @@ class ControllerSettings:
         "friction_hold_band": ARRAY,
         "friction_rest_velocity": ARRAY,
         "input_delay": int,
+        "adaptation": bool,
     }
     """As :attr:`EstimatorSettings.TOML_TYPES`; ``estimator`` is a sub-table."""
 
@@ -220,6 +222,13 @@ class ControllerSettings:
 
     n_min: int = 6
     """Smallest settling horizon N_min of Problem D (Eq. 12c); at least n/m for unconstrained solvability."""
+
+    n_min_moving: int | None = None
+    """The shortest settling horizon while a move is active (K* > 0), in place of ``n_min`` (None:
+    ``n_min``). With K* < N_min the plan of N = N_min stretches the arrival past the requested time
+    each sample; a value down to n/m keeps it (``n_min`` is then the regulation horizon after the
+    arrival); raised to n/m where it is below (with ``input_delay`` the model has more states). EOMPC
+    kinds only."""
 
     u_min: Any = -3.0
     """Lower bound of E u_k (A for the paper's motor)."""
@@ -281,6 +290,10 @@ class ControllerSettings:
     co-simulation master such as libcosim. The controller then plans with the model's input delayed
     (:func:`controller.model.with_input_delay`: the inputs in flight become states it knows)."""
 
+    adaptation: bool = False
+    """Offset-free kinds: fit the plant's gain and damping error while moving and correct the current
+    for them (:mod:`controller.adaptation`); single input and output, input disturbance, no delay."""
+
     def __post_init__(self) -> None:
         for name in ("n_max", "n_min"):
             v = getattr(self, name)
@@ -289,8 +302,13 @@ class ControllerSettings:
         v = self.input_delay
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= MAX_INPUT_DELAY:
             raise SettingsError(f"input_delay: expected 0 to {MAX_INPUT_DELAY} samples but found {v!r}")
-        if self.n_min > self.n_max:
-            raise SettingsError(f"n_min: expected at most n_max = {self.n_max} but found {self.n_min}")
+        v = self.n_min_moving
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+            raise SettingsError(f"n_min_moving: expected a positive integer number of samples but found {v!r}")
+        for name in ("n_min", "n_min_moving"):
+            v = getattr(self, name)
+            if v is not None and v > self.n_max:
+                raise SettingsError(f"{name}: expected at most n_max = {self.n_max} but found {v}")
         for lo_name, hi_name in (("u_min", "u_max"), ("y_min", "y_max")):
             _check_bounds(lo_name, getattr(self, lo_name), hi_name, getattr(self, hi_name))
         _check_weight("r", self.r, definite=True)
@@ -301,5 +319,6 @@ class ControllerSettings:
         if not isinstance(self.estimator, EstimatorSettings):
             raise SettingsError(f"estimator: expected an EstimatorSettings but found {type(self.estimator).__name__}")
         _check_friction(self.friction_coulomb, self.friction_hold_band, self.friction_rest_velocity)
-        if not isinstance(self.warm_start, bool):
-            raise SettingsError(f"warm_start: expected True or False but found {self.warm_start!r}")
+        for name in ("warm_start", "adaptation"):
+            if not isinstance(getattr(self, name), bool):
+                raise SettingsError(f"{name}: expected true or false but found {getattr(self, name)!r}")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import fallback, friction, qp
+from . import adaptation, fallback, friction, qp
 from .base import Controller
 from .eompc import EnergyOptimalPlanner
 from .errors import SettingsError
@@ -57,7 +57,7 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
     n, nd, na, m, p, nv = layout.n, layout.nd, layout.na, layout.m, layout.p, layout.nv
     _require(m == 1 and p == 1, f"expected a single-input single-output model but found m = {m}, p = {p}")
     _require(bounds.e_is_identity, "expected input bounds on u itself (E = I)")
-    n_min, n_max = planner.n_min, planner.n_max
+    n_min, n_max = planner.n_low, planner.n_max  # n_min: the shortest horizon prepared
     qu, qy = bounds.qu, bounds.qy
     nb = n_max * (qu + qy)
     horizons = [planner.horizons[N] for N in range(n_min, n_max + 1)]
@@ -96,6 +96,7 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
     arrays.update(_fallback_parts(planner))
     sizes = dict(n=n, nd=nd, na=na, m=m, p=p, nv=nv, qu=qu, qy=qy, nb=nb, n_min=n_min, n_max=n_max)
     sizes["has_f"] = int(bounds.F is not None)
+    sizes["n_min_settle"], sizes["n_min_moving"] = planner.n_min, planner.n_min_moving
     sizes["in_flight"] = ctrl.model.n - ctrl.plant_model.n  # inputs in flight (input_delay)
     scalars = dict(dt=ctrl.dt, feas_tol=qp.FEAS_TOL, daqp_primal_tol=qp.DAQP_PRIMAL_TOL)
     scalars["daqp_iter_limit"] = float(qp.DAQP_ITER_LIMIT)
@@ -109,6 +110,14 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
         scalars.update(entry=friction._ENTRY, significance=friction._SIGNIFICANCE, decay=friction._DECAY)
         scalars.update(floor=friction._FLOOR, min_hold_samples=float(friction._MIN_HOLD_SAMPLES))
         arrays["friction_rows"] = fm._rows
+    sizes["adaptation"] = int(ctrl.adaptation is not None)
+    if ctrl.adaptation is not None:
+        ad = ctrl.adaptation
+        arrays.update(adapt_A=ad.A, adapt_B=ad.B, adapt_C=ad.C, adapt_velocity=ad.velocity_row)
+        scalars.update(adapt_prior_g=ad.prior[0], adapt_prior_h=ad.prior[1], adapt_prior_c=ad.prior[2])
+        scalars.update(adapt_gain_lo=ad.gain_range[0], adapt_gain_hi=ad.gain_range[1])
+        scalars["adapt_noise_variance"] = adaptation._NOISE_VARIANCE
+        scalars.update(adapt_damping_limit=ad.damping_limit, adapt_u_lo=ad.u_range[0], adapt_u_hi=ad.u_range[1])
     tables = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in arrays.items()}
     return ControllerTables(ctrl.kind, sizes, scalars, tables)
 

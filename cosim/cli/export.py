@@ -155,8 +155,12 @@ def _write_system(
     if any(item.split("=", 1)[0].endswith("input_delay") for item in sets):
         s = plant_choice.mapped(load_scenario(scenario, sets, model_file, fmu))
     else:
-        s = plant_choice.mapped(load_scenario(scenario, (*sets, "controller.input_delay=1"), model_file, fmu))
-        click.echo("SSP system: its controller is exported with controller.input_delay = 1 (a parallel master)")
+        delayed = (*sets, "controller.input_delay=1", "controller.adaptation=false")
+        s = plant_choice.mapped(load_scenario(scenario, delayed, model_file, fmu))
+        click.echo(
+            "SSP system: its controller is exported with controller.input_delay = 1 (a parallel master) "
+            "and controller.adaptation = false (not modelled with a delay)"
+        )
     plant = plant_path(replace(s, plant=replace(s.plant, fmi_version=2)), fmu)
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as work:  # the FMU goes into the .ssp
         system_c = export_c(s, kind, Path(work) / "c")

@@ -117,11 +117,14 @@ def _config(tables: ControllerTables, scenario: str) -> str:
         f"#define EOMPC_QU {s['qu']}",
         f"#define EOMPC_QY {s['qy']}",
         f"#define EOMPC_NB {s['nb']} /* bounded rows: u_k, k < N_max, then y_k, k = 1..N_max */",
-        f"#define EOMPC_N_MIN {s['n_min']}",
+        f"#define EOMPC_N_MIN {s['n_min']} /* the shortest horizon prepared */",
+        f"#define EOMPC_N_MIN_SETTLE {s['n_min_settle']} /* N_min once the requested time is up (K* = 0) */",
+        f"#define EOMPC_N_MIN_MOVING {s['n_min_moving']} /* N_min while a move is active (K* > 0) */",
         f"#define EOMPC_N_MAX {s['n_max']}",
         f"#define EOMPC_HAS_F {s['has_f']}",
         f"#define EOMPC_IN_FLIGHT {s['in_flight']} /* inputs in flight (input_delay): states after the plant's */",
         f"#define EOMPC_FRICTION {s['friction']}",
+        f"#define EOMPC_ADAPTATION {s['adaptation']} /* controller.adaptation */",
         f"#define EOMPC_DT {c_literal(k['dt'])} /* {k['dt']!r} s */",
         f"#define EOMPC_FEAS_TOL {c_literal(k['feas_tol'])}",
         f"#define EOMPC_DAQP_PRIMAL_TOL {c_literal(k['daqp_primal_tol'])}",
@@ -134,6 +137,9 @@ def _config(tables: ControllerTables, scenario: str) -> str:
     for name in friction:
         lines.append(f"#define EOMPC_{name.upper()} {c_literal(k.get(name, 0.0))}")
     lines.append(f"#define EOMPC_MIN_HOLD_SAMPLES {int(k.get('min_hold_samples', 0))}")
+    adaptation = ("prior_g", "prior_h", "prior_c", "gain_lo", "gain_hi", "damping_limit", "u_lo", "u_hi", "noise_variance")
+    for name in adaptation:
+        lines.append(f"#define EOMPC_ADAPT_{name.upper()} {c_literal(k.get('adapt_' + name, 0.0))}")
     lines += ["#endif", ""]
     return "\n".join(lines)
 
@@ -147,9 +153,10 @@ def _data(tables: ControllerTables) -> tuple[str, str]:
         size = max(np.asarray(values).size, 1)
         header.append(f"extern const double eompc_{name}[{size}];")
         source.append(_table(name, np.asarray(values, dtype=np.float64)))
-    if "friction_rows" not in tables.arrays:
-        header.append("extern const double eompc_friction_rows[1];")
-        source.append(_table("friction_rows", np.zeros(1)))
+    for name in ("friction_rows", "adapt_A", "adapt_B", "adapt_C", "adapt_velocity"):
+        if name not in tables.arrays:  # declared for every controller: the C step refers to them
+            header.append(f"extern const double eompc_{name}[1];")
+            source.append(_table(name, np.zeros(1)))
     header += ["#endif", ""]
     return "\n".join(header), "\n".join(source)
 
@@ -188,7 +195,7 @@ def export_c(scenario: Scenario, kind: str | None, out_dir: Path) -> CExport:
         scenario=scenario.name,
         dt=ctrl.dt,
         n_max=s["n_max"],
-        n_min=s["n_min"],
+        n_min=s["n_min_settle"],
         n=s["n"],
         nd=s["nd"],
         m=s["m"],

@@ -18,7 +18,11 @@ from cosim.actuation import ActuationDelay
 RMS_LIMIT = {"paper": 1.0e-6, "motor": 1.0e-6, "flexible": 2.0e-6}  # measured 0.43, 0.29, 1.497 um
 DELAYED = {
     "paper": ["controller.input_delay=1"],
-    "motor": ["controller.input_delay=1", "controller.by_kind.offset-free-eompc.n_min=6"],
+    "motor": [
+        "controller.input_delay=1",
+        "controller.by_kind.offset-free-eompc.n_min=6",
+        "controller.adaptation=false",
+    ],
     "flexible": ["controller.input_delay=1", "controller.by_kind.offset-free-eompc.n_min=5"],
 }
 

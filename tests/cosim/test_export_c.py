@@ -81,7 +81,7 @@ def test_c_step_equals_python_over_closed_loop_runs(name: str, kind: str, export
                 assert "time-optimal" in seen["statuses"]
 
 
-DELAYED = ("controller.input_delay=1", "controller.by_kind.offset-free-eompc.n_min=6")
+DELAYED = ("controller.input_delay=1", "controller.by_kind.offset-free-eompc.n_min=6", "controller.adaptation=false")
 
 
 @pytest.mark.parametrize(("name", "kind"), [("motor", "offset-free-eompc"), ("paper", "eompc")])

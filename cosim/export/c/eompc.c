@@ -126,6 +126,18 @@ typedef struct {
     double first, sum, sum_sq, level, direction, known;
 } friction_state;
 
+/* ------------------------------------------------------------------ adaptation (adaptation.Adaptation) */
+
+#define AD_CH 4 /* regressor channels: u, v^, 1, u - w */
+
+typedef struct {
+    double plant[EOMPC_NX * AD_CH];  /* the regressor filters' model states (row-major n x 4) */
+    double samples[NV * AD_CH];     /* their sample vectors (row-major nv x 4) */
+    double theta[3], P[9], last[3]; /* the fit [g, h, c], its covariance, the last u, v^, u - w */
+    double d0;                      /* d^ when the filters started */
+    int has_last, k_prev;
+} adaptation_state;
+
 /* ------------------------------------------------------------------ the controller */
 
 struct eompc_controller {
@@ -137,6 +149,7 @@ struct eompc_controller {
     int plan_n, plan_kind; /* plan_kind: 0 candidate, 1 QP of plan_n, 2 fallback */
     int hint;
     friction_state fr;
+    adaptation_state ad;
     dense_qp exact[NCOUNT];
     dense_qp fallback, overshoot;
 };
@@ -144,6 +157,8 @@ struct eompc_controller {
 typedef struct {
     int qps, iterations;
 } effort;
+
+static void adapt_reset(adaptation_state *a);
 
 static double dot(const double *a, const double *b, int n) {
     double s = 0.0;
@@ -247,10 +262,73 @@ int eompc_reset(eompc_controller *c, const double *y0) {
     for (j = 0; j < EOMPC_P; ++j) c->sample[SL_R + j] = y0[j];
     memcpy(c->plan_sample, c->sample, sizeof(c->sample));
     c->hint = NO_HINT;
-    c->plan_n = NMAX < NMIN ? NMAX : NMIN, c->plan_kind = 0;
+    c->plan_n = NMAX < EOMPC_N_MIN_SETTLE ? NMAX : EOMPC_N_MIN_SETTLE, c->plan_kind = 0;
     start_hold(&c->fr);
     c->fr.level = EOMPC_COULOMB, c->fr.direction = 0.0, c->fr.known = 0.0;
+    adapt_reset(&c->ad);
     return 0;
+}
+
+/* ------------------------------------------------------------------ adaptation.Adaptation */
+
+static void adapt_restart(adaptation_state *a, double d_hat) {
+    memset(a->plant, 0, sizeof(a->plant));
+    memset(a->samples, 0, sizeof(a->samples));
+    a->has_last = 0;
+    a->d0 = d_hat;
+}
+
+static void adapt_reset(adaptation_state *a) {
+    adapt_restart(a, 0.0);
+    memset(a->theta, 0, sizeof(a->theta));
+    memset(a->P, 0, sizeof(a->P));
+    a->P[0] = EOMPC_ADAPT_PRIOR_G, a->P[4] = EOMPC_ADAPT_PRIOR_H, a->P[8] = EOMPC_ADAPT_PRIOR_C;
+    a->k_prev = 0;
+}
+
+/* Filter the last sample's regressors through H and add the sample to the fit (_rls). */
+static void adapt_update(adaptation_state *a, double d_hat) {
+    double plant[EOMPC_NX * AD_CH], est[NA * AD_CH], phi[AD_CH], Pp[3], k[3], psi[3], denom, err, z;
+    int i, j, ch;
+    if (!a->has_last) return;
+    phi[0] = a->last[0], phi[1] = a->last[1], phi[2] = 1.0, phi[3] = a->last[2];
+    for (i = 0; i < EOMPC_NX; ++i)
+        for (ch = 0; ch < AD_CH; ++ch) {
+            double s = 0.0;
+            for (j = 0; j < EOMPC_NX; ++j) s += eompc_adapt_A[i * EOMPC_NX + j] * a->plant[j * AD_CH + ch];
+            plant[i * AD_CH + ch] = s + eompc_adapt_B[i] * phi[ch];
+        }
+    memcpy(a->plant, plant, sizeof(plant));
+    for (ch = 0; ch < AD_CH; ++ch) {
+        double s = 0.0;
+        for (j = 0; j < EOMPC_NX; ++j) s += eompc_adapt_C[j] * plant[j * AD_CH + ch];
+        a->samples[SL_Y * AD_CH + ch] = s;
+    }
+    for (i = 0; i < NA; ++i)
+        for (ch = 0; ch < AD_CH; ++ch) {
+            double s = 0.0;
+            for (j = 0; j < NV; ++j) s += eompc_estimate[i * NV + j] * a->samples[j * AD_CH + ch];
+            est[i * AD_CH + ch] = s;
+        }
+    memcpy(a->samples, est, sizeof(est));
+    for (ch = 0; ch < 3; ++ch) psi[ch] = est[EOMPC_NX * AD_CH + ch];
+    z = d_hat - a->d0 - est[EOMPC_NX * AD_CH + 3];
+    for (i = 0; i < 3; ++i) Pp[i] = a->P[i * 3] * psi[0] + a->P[i * 3 + 1] * psi[1] + a->P[i * 3 + 2] * psi[2];
+    denom = EOMPC_ADAPT_NOISE_VARIANCE + psi[0] * Pp[0] + psi[1] * Pp[1] + psi[2] * Pp[2];
+    for (i = 0; i < 3; ++i) k[i] = Pp[i] / denom;
+    err = z - (a->theta[0] * psi[0] + a->theta[1] * psi[1] + a->theta[2] * psi[2]);
+    for (i = 0; i < 3; ++i) a->theta[i] = a->theta[i] + k[i] * err;
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j) a->P[i * 3 + j] = a->P[i * 3 + j] - k[i] * Pp[j];
+}
+
+static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* The current that makes the plant behave as the model under the planner's input w (correct). */
+static double adapt_correct(const adaptation_state *a, double w, double v_hat) {
+    const double g = clip(a->theta[0], EOMPC_ADAPT_GAIN_LO, EOMPC_ADAPT_GAIN_HI);
+    const double h = clip(a->theta[1], -EOMPC_ADAPT_DAMPING_LIMIT, EOMPC_ADAPT_DAMPING_LIMIT);
+    return (w - h * v_hat) / (1.0 + g);
 }
 
 /* ------------------------------------------------------------------ friction.FrictionModel.disturbance */
@@ -498,7 +576,8 @@ static int search(eompc_controller *c, double *v, int N0, int *n, double *u0, ef
 }
 
 static int plan(eompc_controller *c, double *v, int k_star, int *n, double *u0, effort *e) {
-    int N0 = k_star > NMIN ? k_star : NMIN;
+    const int lowest = k_star > 0 ? EOMPC_N_MIN_MOVING : EOMPC_N_MIN_SETTLE;
+    int N0 = k_star > lowest ? k_star : lowest;
     if (NMAX < N0) N0 = NMAX;
     if (candidate(N0, v, u0)) {
         c->hint = NO_HINT;
@@ -529,6 +608,13 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
     x_hat[EOMPC_NX] -= c->fr.known;
 #endif
     memcpy(c->sample, x_hat, sizeof(x_hat));
+#if EOMPC_ADAPTATION
+    if (k_star > c->ad.k_prev)
+        adapt_restart(&c->ad, x_hat[EOMPC_NX]);
+    else if (k_star > 0)
+        adapt_update(&c->ad, x_hat[EOMPC_NX]);
+    c->ad.k_prev = k_star;
+#endif
     memcpy(v, c->sample, sizeof(v));
 #if EOMPC_FRICTION
     v[EOMPC_NX] += friction_disturbance(&c->fr, x_hat, y[0], y_ref[0], k_star, &hold, &u_hold);
@@ -538,6 +624,19 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
     if (hold) u[0] = u_hold;
     for (i = 0; i < EOMPC_M; ++i) c->sample[SL_U + i] = u[i];
     for (i = 0; i < EOMPC_M; ++i) out->u[i] = u[i], out->u_ref[i] = dot(eompc_input_target + i * NV, c->sample, NV);
+#if EOMPC_ADAPTATION
+    if (hold) {
+        c->ad.has_last = 0;
+    } else { /* the planner's input w stays in the sample (the model's input); the plant gets the correction */
+        const double w = u[0], v_hat = dot(eompc_adapt_velocity, x_hat, NA);
+        const double applied = clip(adapt_correct(&c->ad, w, v_hat), EOMPC_ADAPT_U_LO, EOMPC_ADAPT_U_HI);
+        if (k_star > 0)
+            c->ad.last[0] = applied, c->ad.last[1] = v_hat, c->ad.last[2] = applied - w, c->ad.has_last = 1;
+        else
+            c->ad.has_last = 0;
+        out->u[0] = applied;
+    }
+#endif
     for (i = 0; i < EOMPC_NX; ++i) out->x_hat[i] = x_hat[i];
     for (i = 0; i < EOMPC_ND_SIZE; ++i) out->d_hat[i] = i < EOMPC_ND ? x_hat[EOMPC_NX + i] : 0.0;
     out->n = n, out->k_star = k_star, out->status = status, out->qps = e.qps, out->iterations = e.iterations;

@@ -375,7 +375,7 @@ static double read_scalar(const Instance *inst, unsigned int vr) {
     case VR_QPS: return o->qps;
     case VR_ITERATIONS: return o->iterations;
     case VR_SAMPLE_TIME: return EOMPC_DT;
-    case VR_HORIZON_MIN: return EOMPC_N_MIN;
+    case VR_HORIZON_MIN: return EOMPC_N_MIN_SETTLE;
     default: return EOMPC_N_MAX;
     }
 }
