@@ -73,10 +73,14 @@ class Adaptation:
         ``u_range`` the current's bounds (the corrected current is clipped into them)."""
         A, B, C = model
         self.A, self.B, self.C = A, B.ravel().copy(), C.ravel().copy()
-        self._estimate = estimate
-        self._na, self._nv = estimate.shape
-        self._iy = y_index
-        self._d = A.shape[0]  # index of d in x~
+        n, na = A.shape[0], estimate.shape[0]
+        # the filters as one linear map on the stacked [model state; estimate] (n + na, 4): the model
+        # p+ = A p + B phi, then the estimator on y = C p+ with no known input:
+        # x~+ = E_x x~ + E_y C (A p + B phi)
+        E_x, E_y = estimate[:, :na], estimate[:, y_index]
+        self._T = np.block([[A, np.zeros((n, na))], [np.outer(E_y, self.C @ A), E_x]])
+        self._b = np.concatenate([self.B, E_y * float(self.C @ self.B)])
+        self._d = n + n  # the filtered d^ in the stacked state (d follows the n states of x~)
         self.velocity_row = velocity_row
         damping = steady_damping(A, B, velocity_row)
         self.damping_limit = _DAMPING_RANGE * damping
@@ -88,8 +92,7 @@ class Adaptation:
 
     def reset(self) -> None:
         """No fit yet (the start of a run): g = h = c = 0 with the prior variances."""
-        self._plant = np.zeros((self.A.shape[0], 4))  # the regressor filters: u, v^, 1, u - w
-        self._samples = np.zeros((self._nv, 4))
+        self._filters = np.zeros((self._T.shape[0], 4))  # the regressor filters: u, v^, 1, u - w
         self.theta = [0.0, 0.0, 0.0]
         p = self.prior
         self._P = [[p[0], 0.0, 0.0], [0.0, p[1], 0.0], [0.0, 0.0, p[2]]]
@@ -100,8 +103,7 @@ class Adaptation:
         """A new move, from rest with the estimate ``d_hat``: the regressor filters start from rest
         and d^ is counted from d_hat (the filters' response is to what changes from here; the fit of
         g and h is kept, c is what the constant part differs from d_hat)."""
-        self._plant[:] = 0.0
-        self._samples[:] = 0.0
+        self._filters[:] = 0.0
         self._last = None
         self._d0 = d_hat
 
@@ -113,13 +115,8 @@ class Adaptation:
         if self._last is None:
             return
         u, v, du = self._last
-        plant = self._plant
-        plant[:] = self.A @ plant + np.outer(self.B, [u, v, 1.0, du])
-        samples = self._samples
-        samples[self._iy] = self.C @ plant
-        est = self._estimate @ samples
-        samples[: self._na] = est
-        psi = est[self._d].tolist()
+        self._filters = filters = self._T @ self._filters + np.outer(self._b, (u, v, 1.0, du))
+        psi = filters[self._d].tolist()
         self._rls(psi[:3], d_hat - self._d0 - psi[3])
 
     def _rls(self, psi: list[float], z: float) -> None:

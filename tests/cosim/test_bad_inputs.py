@@ -111,7 +111,7 @@ def numeric_keys(data: Any, path: tuple[str, ...] = ()) -> list[tuple[str, Any]]
     return []
 
 
-INTEGER_OUT_OF_RANGE = {"n_max": 0, "n_min": 0, "seed": -1, "fmi_version": 4, "input_delay": -1}
+INTEGER_OUT_OF_RANGE = {"n_max": 0, "n_min": 0, "n_min_moving": 0, "seed": -1, "fmi_version": 4, "input_delay": -1}
 BUILTINS = ("motor", "paper", "flexible")
 
 
@@ -185,6 +185,6 @@ def test_an_n_min_too_short_for_the_model_names_its_key(private_tmp):
     model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
     assert_error(
         cosim("run", "--model", model, "--no-logs"),
-        "scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line 72): expected at least n/m = 4 "
+        "scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line 74): expected at least n/m = 4 "
         "samples (to reach rest from any state) but found 3",
     )
