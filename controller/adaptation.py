@@ -21,8 +21,11 @@ from it (cogging, a Coulomb level off the model's). Then the current applied for
     u = (w - h v^) / (1 + g)
 
 so that the plant with the correction behaves as the model the planner plans with (w is what the
-estimator and the planner see as the input). On the nominal plant g = h = 0 and nothing changes;
-g and h are kept inside a trust range.
+estimator and the planner see as the input), while the move is active (K* > 0): after the arrival
+static friction, not the model, decides what the current does, and h v^ would only turn the
+velocity estimate's noise into current (measured on the motor with 10 noise seeds: corrected after
+the arrival too, a 0.05 m move hunted at 8.9 um RMS; corrected while moving only, 0.9 um). On the
+nominal plant g = h = 0 and nothing changes; g and h are kept inside a trust range.
 """
 
 from __future__ import annotations
@@ -47,6 +50,12 @@ plant's error within one move but never a jump. On the stick-slip motor a fit 25
 surer (0.25 .. 0.0025 A^2) followed cogging and stick-slip and hunted after the arrival (mass 6 kg:
 5-7 um RMS instead of 0.24 um, benchmarks/grid_stick_slip.py); on the exact structure it finds
 g and h to 1 % (tests/controller/test_adaptation.py)."""
+
+_OFFSET_PRIOR = 50.0
+"""Initial standard deviation of c [A]: uninformative, so that a constant (a friction step at the
+start of the move, the cogging's mean) goes to c and not to g or h, which share its direction early
+in a move. With 0.5 A the flexible axis's 0.2 A Coulomb friction (not modelled there) went to g and h
+and the corrected move arrived 522 um off; with 50 A it arrives as without the fit (0.6 um)."""
 
 _PRIOR = 0.5
 """Initial standard deviation of g and c (A per A, A), and of h as a fraction of the model's damping."""
@@ -85,7 +94,7 @@ class Adaptation:
         damping = steady_damping(A, B, velocity_row)
         self.damping_limit = _DAMPING_RANGE * damping
         s_h = _PRIOR * damping if math.isfinite(damping) else 1.0
-        self.prior = (_PRIOR * _PRIOR, s_h * s_h, _PRIOR * _PRIOR)
+        self.prior = (_PRIOR * _PRIOR, s_h * s_h, _OFFSET_PRIOR * _OFFSET_PRIOR)
         self.gain_range = _GAIN_RANGE
         self.u_range = u_range
         self.reset()

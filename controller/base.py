@@ -17,14 +17,14 @@ from numpy.typing import ArrayLike, NDArray
 from .adaptation import Adaptation
 from .eompc import EnergyOptimalPlanner
 from .errors import ControllerError, SettingsError, ShapeError
-from .estimator import design_estimator, with_known_inputs
+from .estimator import Estimator, design_estimator, with_known_inputs
 from .friction import FrictionModel
 from .model import LTIModel, as_matrix, augment, with_input_delay
 from .mpc import OffsetFreeMPCPlanner
 from .plan import Planner, PlannerSetup
 from .prediction import Bounds, Layout
 from .reference import Reference
-from .settings import ControllerSettings
+from .settings import ControllerSettings, EstimatorSettings
 from .target import TargetCalculator
 
 __all__ = ["KINDS", "ControlStep", "Controller", "make_controller", "resolve_bounds"]
@@ -130,12 +130,7 @@ class Controller:
             bd = np.vstack([plant_bd, np.zeros((in_flight, plant_bd.shape[1]))])
         aug = augment(model, bd, settings.cd, disturbance=offset_free)
         self.aug = aug
-        if in_flight:  # designed without the delay: the inputs in flight are known states
-            undelayed = augment(self.plant_model, settings.bd, settings.cd, disturbance=offset_free)
-            est = design_estimator(undelayed, settings.estimator, allow_bandwidth_fallback=not offset_free)
-            est = with_known_inputs(est, aug, self.plant_model.n, in_flight)
-        else:
-            est = design_estimator(aug, settings.estimator, allow_bandwidth_fallback=not offset_free)
+        est = self._design(settings.estimator)
         self.estimator = est
         self.estimator_poles = est.poles
         self.estimator_source = est.source
@@ -161,10 +156,12 @@ class Controller:
                 setup, _weight("r", settings.r, model.m), settings.n_min, settings.n_min_moving
             )
         # the estimator of Eq. (3)-(4) as one map on the sample vector: x~_k|k = estimate @ v
-        self._estimate = np.zeros((layout.na, layout.nv))
-        self._estimate[:, layout.sl_x] = est.Mx
-        self._estimate[:, layout.sl_u] = est.Mu
-        self._estimate[:, layout.sl_y] = est.L
+        self._estimate = self._estimate_map(est)
+        self._estimate_at_rest = self._estimate
+        self.estimator_moving = None if settings.estimator_moving is None else self._design(settings.estimator_moving)
+        self._estimate_moving = (
+            self._estimate if self.estimator_moving is None else self._estimate_map(self.estimator_moving)
+        )
         self._input_target = self.target.Tu_d @ layout.dsel + self.target.Tu_y @ layout.rsel  # u_ref on v
         self._sample = np.zeros(layout.nv)
         self._n_inputs = settings.n_max * model.m
@@ -177,6 +174,25 @@ class Controller:
         self.adaptation = _adaptation(self, settings)
         self._k_prev = 0
         self.reset(np.zeros(model.p))
+
+    def _design(self, est_settings: EstimatorSettings) -> Estimator:
+        """The estimator of ``est_settings`` for the augmented model (with an input delay: designed
+        without it, the inputs in flight known states)."""
+        offset_free, in_flight = self.kind != "eompc", self.model.n - self.plant_model.n
+        s = self.settings
+        if in_flight:
+            undelayed = augment(self.plant_model, s.bd, s.cd, disturbance=offset_free)
+            est = design_estimator(undelayed, est_settings, allow_bandwidth_fallback=not offset_free)
+            return with_known_inputs(est, self.aug, self.plant_model.n, in_flight)
+        return design_estimator(self.aug, est_settings, allow_bandwidth_fallback=not offset_free)
+
+    def _estimate_map(self, est: Estimator) -> NDArray[np.float64]:
+        layout = self.layout
+        estimate = np.zeros((layout.na, layout.nv))
+        estimate[:, layout.sl_x] = est.Mx
+        estimate[:, layout.sl_u] = est.Mu
+        estimate[:, layout.sl_y] = est.L
+        return estimate
 
     def reset(self, y0: ArrayLike) -> None:
         """Estimate at rest at output ``y0``: x^ = x_ref(y0) of Eq. (5) with d^ = 0, previous input
@@ -211,7 +227,7 @@ class Controller:
                 sample[n] += friction.known
             else:
                 sample[sl_u] += friction.known  # the input the model saw: u_prev plus the known friction
-        x_hat = self._estimate @ sample
+        x_hat = (self._estimate_moving if reference.k_star > 0 else self._estimate_at_rest) @ sample
         if friction is not None and self._in_flight:
             x_hat[n] -= friction.known
         sample[:na] = x_hat
@@ -235,14 +251,11 @@ class Controller:
                 u = np.full(1, u_hold)
         sample[sl_u] = u
         if adaptation is not None:
-            if u_hold is None:
+            if u_hold is None and reference.k_star > 0:  # the fit is of the motion: corrected while moving
                 w = float(u[0])
                 v_hat = adaptation.velocity(x_hat)
                 applied = adaptation.correct(w, v_hat)
-                if reference.k_star > 0:
-                    adaptation.record(applied, v_hat, w)
-                else:
-                    adaptation.pause()
+                adaptation.record(applied, v_hat, w)
                 u = np.full(1, applied)
             else:
                 adaptation.pause()
@@ -306,7 +319,7 @@ def _adaptation(ctrl: Controller, settings: ControllerSettings) -> Adaptation | 
     row = np.zeros(model.n + 1)  # the estimated velocity C (A - I) x / dt on x~ = [x; d]
     row[: model.n] = (model.C @ (model.A - np.eye(model.n)))[0] / model.dt
     u_range = (float(bounds.lo_u[0]), float(bounds.hi_u[0]))
-    return Adaptation((model.A, model.B, model.C), ctrl._estimate, ctrl.layout.na + model.m, row, u_range)
+    return Adaptation((model.A, model.B, model.C), ctrl._estimate_moving, ctrl.layout.na + model.m, row, u_range)
 
 
 def make_controller(kind: str, model: LTIModel, settings: ControllerSettings | None = None) -> Controller:

@@ -204,6 +204,7 @@ class ControllerSettings:
         "qy": ARRAY,
         "backend": str,
         "estimator": EstimatorSettings,
+        "estimator_moving": EstimatorSettings,
         "bd": ARRAY,
         "cd": ARRAY,
         "E": ARRAY,
@@ -256,6 +257,11 @@ class ControllerSettings:
 
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     """How the estimator gain is obtained."""
+
+    estimator_moving: EstimatorSettings | None = None
+    """The estimator while a move is active (K* > 0), in place of ``estimator`` (None: ``estimator``
+    throughout): a faster one follows the cogging and the model error along the move, the slower one
+    keeps the noise out at rest. Both estimate the same state, which carries over at the switch."""
 
     bd: Any = None
     """Disturbance input matrix Bd (n x nd); ``None`` = input disturbance Bd = B (ignored by EOMPC)."""
@@ -318,6 +324,9 @@ class ControllerSettings:
             raise SettingsError(f"backend: expected one of {BACKENDS} but found {self.backend!r}")
         if not isinstance(self.estimator, EstimatorSettings):
             raise SettingsError(f"estimator: expected an EstimatorSettings but found {type(self.estimator).__name__}")
+        if self.estimator_moving is not None and not isinstance(self.estimator_moving, EstimatorSettings):
+            name = type(self.estimator_moving).__name__
+            raise SettingsError(f"estimator_moving: expected an EstimatorSettings but found {name}")
         _check_friction(self.friction_coulomb, self.friction_hold_band, self.friction_rest_velocity)
         for name in ("warm_start", "adaptation"):
             if not isinstance(getattr(self, name), bool):

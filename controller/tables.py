@@ -64,7 +64,8 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
     full = planner.horizons[n_max]
     plan_size = setup.plan_size
     arrays: dict[str, NDArray[np.float64]] = {
-        "estimate": ctrl._estimate,
+        "estimate": ctrl._estimate_at_rest,
+        "estimate_moving": ctrl._estimate_moving,  # while K* > 0 (estimator_moving; else the same)
         "input_target": ctrl._input_target,
         "reset_x": ctrl.target.Tx_y,
         "reset_u": ctrl.target.Tu_y,

@@ -23,8 +23,8 @@ def _closed_loop(settings: ctl.ControllerSettings, g: float = 0.0, h: float = 0.
     ctrl = ctl.make_controller("offset-free-eompc", MODEL, settings)
     x, y, currents, positions = np.zeros(MODEL.n), 0.0, [], []
     ctrl.reset([0.0])
-    for k in range(150):
-        step = ctrl.step([y], ctl.Reference(np.array([0.2]), max(0, 60 - k) if k >= 0 else 0))
+    for k in range(190):  # at rest for 0.4 s (the estimate takes the constant c), then 0.2 m in 0.6 s
+        step = ctrl.step([y], ctl.Reference(np.array([0.2 if k >= 40 else 0.0]), min(60, max(0, 100 - k))))
         u = float(step.u[0])
         x = MODEL.A @ x + MODEL.B[:, 0] * ((1.0 + g) * u + h * _velocity(x) + c)
         y = float((MODEL.C @ x)[0])
@@ -44,15 +44,15 @@ def test_on_the_nominal_plant_the_adaptation_changes_nothing() -> None:
 @pytest.mark.parametrize(("g", "h"), [(-0.17, 0.0), (0.25, 0.0), (0.0, -2.0), (0.1, 1.5)])
 def test_the_fit_moves_to_the_plants_gain_and_damping_error(g: float, h: float) -> None:
     """With the error of exactly the fitted structure and a constant disturbance, one move takes the
-    cautious fit more than half way to g and h (measured: 57-113 %), and the arrival is within 50 um
-    (measured 12-44 um) where without the fit it is not (next test)."""
+    cautious fit more than half way to g and h (measured: 63-120 %), and the arrival is within 50 um
+    (measured 7-16 um) where without the fit it is not (next test: 173-277 um)."""
     ctrl, _, y = _closed_loop(ctl.ControllerSettings(n_min=3, n_min_moving=2, adaptation=True), g, h, 0.1)
     assert ctrl.adaptation is not None
     fit = ctrl.adaptation.theta
     for true, found in ((g, fit[0]), (h, fit[1])):
         if true:
             assert 0.5 < found / true < 1.25
-    assert abs(y[60] - 0.2) < 50e-6 and np.max(np.abs(y[80:] - 0.2)) < 1e-6
+    assert abs(y[100] - 0.2) < 50e-6 and np.max(np.abs(y[120:] - 0.2)) < 1e-6
 
 
 def test_the_fit_finds_the_exact_structure_when_told_it_is_exact(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -69,7 +69,7 @@ def test_the_fit_finds_the_exact_structure_when_told_it_is_exact(monkeypatch: py
 def test_without_the_adaptation_the_same_error_misses_the_arrival(g: float, h: float) -> None:
     """The cases above without the fit: the offset-free estimate alone lags the error (> 50 um)."""
     _, _, y = _closed_loop(ctl.ControllerSettings(n_min=3, n_min_moving=2), g, h, 0.1)
-    assert abs(y[60] - 0.2) > 50e-6
+    assert abs(y[100] - 0.2) > 50e-6
 
 
 @pytest.mark.parametrize(

@@ -178,6 +178,12 @@ def test_a_size_error_of_another_kind_chosen_on_the_command_line_names_its_key(p
     assert not (private_tmp / "logs").exists()
 
 
+def _line_of_n_min() -> int:
+    """The line of the motor file's per-kind n_min (the second `n_min = ` line)."""
+    lines = scenario.builtin_text("motor").splitlines()
+    return [i for i, line in enumerate(lines, 1) if line.startswith("n_min = ")][1]
+
+
 def test_an_n_min_too_short_for_the_model_names_its_key(private_tmp):
     """The motor's tuning (N_min = 3) with a model of order 4 (n/m = 4): refused at load, at the key."""
     from importlib import resources
@@ -185,6 +191,6 @@ def test_an_n_min_too_short_for_the_model_names_its_key(private_tmp):
     model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
     assert_error(
         cosim("run", "--model", model, "--no-logs"),
-        "scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line 74): expected at least n/m = 4 "
-        "samples (to reach rest from any state) but found 3",
+        f"scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line {_line_of_n_min()}): expected at "
+        "least n/m = 4 samples (to reach rest from any state) but found 3",
     )

@@ -147,12 +147,19 @@ def test_by_kind_tunes_one_controller_and_is_checked():
         ),
         (
             "controller.by_kind.eompc.y_max=0.1",
-            "moves.0.target (line 78): target 0.2 m is outside the position bounds [-0.25, 0.1] m",
+            f"moves.0.target (line {_line_of('motor', 'target = 0.2')}): target 0.2 m is outside the position "
+            "bounds [-0.25, 0.1] m",
         ),
     ):
         with pytest.raises(sc.ScenarioError) as info:
             sc.load("motor", [override])
         assert str(info.value) == f"scenario 'motor': {message}"
+
+
+def _line_of(name: str, text: str) -> int:
+    """The line of the built-in scenario file that starts with ``text``."""
+    lines = sc.builtin_text(name).splitlines()
+    return next(i for i, line in enumerate(lines, 1) if line.startswith(text))
 
 
 def test_the_kinds_are_the_controllers():

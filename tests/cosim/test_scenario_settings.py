@@ -33,6 +33,9 @@ CONTROLLER = {
     "friction_hold_band": ("2e-6", 2e-6),
     "friction_rest_velocity": ("5e-4", 5e-4),
     "input_delay": ("1", 1),
+    "n_min_moving": ("2", 2),
+    "adaptation": ("true", True),
+    "estimator_moving": ("{ bandwidth_hz = 40.0 }", ctl.EstimatorSettings(bandwidth_hz=40.0)),
 }
 ESTIMATOR = {
     "bandwidth_hz": ("10.0", 10.0),

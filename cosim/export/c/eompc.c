@@ -307,7 +307,7 @@ static void adapt_update(adaptation_state *a, double d_hat) {
     for (i = 0; i < NA; ++i)
         for (ch = 0; ch < AD_CH; ++ch) {
             double s = 0.0;
-            for (j = 0; j < NV; ++j) s += eompc_estimate[i * NV + j] * a->samples[j * AD_CH + ch];
+            for (j = 0; j < NV; ++j) s += eompc_estimate_moving[i * NV + j] * a->samples[j * AD_CH + ch];
             est[i * AD_CH + ch] = s;
         }
     memcpy(a->samples, est, sizeof(est));
@@ -593,6 +593,7 @@ static int plan(eompc_controller *c, double *v, int k_star, int *n, double *u0, 
 
 int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_star, eompc_output *out) {
     double x_hat[NA], v[NV], u[EOMPC_M], u_hold = 0.0;
+    const double *estimate;
     effort e = {0, 0};
     int i, status, n = NMAX, hold = 0;
     if (c == NULL || y == NULL || y_ref == NULL || out == NULL) return EOMPC_ERROR_NULL;
@@ -603,7 +604,8 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
 #elif EOMPC_FRICTION
     c->sample[SL_U] += c->fr.known; /* the input the model saw: u_prev plus the known friction */
 #endif
-    for (i = 0; i < NA; ++i) x_hat[i] = dot(eompc_estimate + i * NV, c->sample, NV);
+    estimate = k_star > 0 ? eompc_estimate_moving : eompc_estimate; /* estimator_moving while a move is active */
+    for (i = 0; i < NA; ++i) x_hat[i] = dot(estimate + i * NV, c->sample, NV);
 #if EOMPC_FRICTION && EOMPC_IN_FLIGHT
     x_hat[EOMPC_NX] -= c->fr.known;
 #endif
@@ -625,15 +627,12 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
     for (i = 0; i < EOMPC_M; ++i) c->sample[SL_U + i] = u[i];
     for (i = 0; i < EOMPC_M; ++i) out->u[i] = u[i], out->u_ref[i] = dot(eompc_input_target + i * NV, c->sample, NV);
 #if EOMPC_ADAPTATION
-    if (hold) {
+    if (hold || k_star == 0) {
         c->ad.has_last = 0;
-    } else { /* the planner's input w stays in the sample (the model's input); the plant gets the correction */
+    } else { /* moving: the planner's input w stays in the sample (the model's input), the plant gets the correction */
         const double w = u[0], v_hat = dot(eompc_adapt_velocity, x_hat, NA);
         const double applied = clip(adapt_correct(&c->ad, w, v_hat), EOMPC_ADAPT_U_LO, EOMPC_ADAPT_U_HI);
-        if (k_star > 0)
-            c->ad.last[0] = applied, c->ad.last[1] = v_hat, c->ad.last[2] = applied - w, c->ad.has_last = 1;
-        else
-            c->ad.has_last = 0;
+        c->ad.last[0] = applied, c->ad.last[1] = v_hat, c->ad.last[2] = applied - w, c->ad.has_last = 1;
         out->u[0] = applied;
     }
 #endif
