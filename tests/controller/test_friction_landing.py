@@ -65,7 +65,7 @@ def test_a_carriage_past_the_set_point_is_braked_by_friction_alone():
 
 
 def test_settings_name_what_is_wrong():
-    with pytest.raises(ctl.SettingsError, match=r"^friction_landing: expected True or False but found 1$"):
+    with pytest.raises(ctl.SettingsError, match=r"^friction_landing: expected true or false but found 1$"):
         ctl.ControllerSettings(friction_coulomb=0.3, friction_landing=1)
     delayed = ctl.ControllerSettings(friction_coulomb=0.3, friction_landing=True, input_delay=1)
     with pytest.raises(ctl.SettingsError, match=r"^friction_landing: expected input_delay = 0 but found 1$"):
