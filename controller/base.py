@@ -310,6 +310,7 @@ def _friction_model(
         float(settings.friction_rest_velocity),
         rows,
         landing,
+        bool(settings.friction_rest_decay),
     )
 
 

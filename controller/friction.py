@@ -15,7 +15,12 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   limit cycle around the set point (+-100 um with Fc = 0.21 A against Fc^ = 0.30 A). So after the
   arrival (K* = 0) each reversal of the motion scales the level compensated while moving by 0.85,
   down to Fc^/2; from rest the full Fc^ is compensated (the carriage must break away), and each new
-  move restores it.
+  move restores it. With ``rest_decay`` (setting ``friction_rest_decay``) the decayed level, down to
+  0.7 Fc^, is compensated from rest too: the full Fc^ from rest is a kick of Fc^ - Fs past a lower
+  breakaway level, a jump of 20-40 um in one sample, and that kick is what keeps the 0.21 A axis
+  cycling (20.5-25.5 um RMS on noise seeds 1-10; with it at most 1.0 um, settled 0.11 s after the
+  arrival). A breakaway level above Fc^ then has to be reached by the estimate alone (0.36 A: 24 um
+  RMS against 8.6 um), so it is a setting.
 - **hold**: once no move is active (K* = 0), the estimated error is inside 2 ``hold_band`` and the
   estimated speed below ``rest_velocity``, the carriage is held by static friction. The input is then
   the least-norm current the band holds, u = clip(0, -d^ - Fc/2, -d^ + Fc/2) (0 unless the cogging
@@ -53,6 +58,11 @@ _DECAY = 0.85
 _FLOOR = 0.5
 """... down to this fraction of ``coulomb`` (restored at the next move)."""
 
+_REST_DECAY_FLOOR = 0.7
+"""The floor with ``rest_decay``: the lower end of the class's Coulomb levels (Fc^ +- 30 %). The decayed
+level is then also what starts a carriage from rest, and a floor below any real level would leave the
+estimate to integrate the rest at every start."""
+
 _MIN_HOLD_SAMPLES = 5
 """Samples of a hold before its mean measurement may end it."""
 
@@ -71,9 +81,11 @@ class FrictionModel:
         rest_velocity: float,
         rows: NDArray[np.float64],
         landing: Landing | None = None,
+        rest_decay: bool = False,
     ):
         """``rows`` (2, n + 1): the estimated output and velocity on the augmented estimate [x^; d^];
-        ``landing``: land a carriage that breaks away after the arrival (:mod:`controller.landing`)."""
+        ``landing``: land a carriage that breaks away after the arrival (:mod:`controller.landing`);
+        ``rest_decay``: from rest after the arrival, compensate the decayed level, not the full one."""
         self.coulomb, self.hold_band, self.rest_velocity = coulomb, hold_band, rest_velocity
         self._rows = rows
         self._d_index = rows.shape[1] - 1
@@ -85,6 +97,8 @@ class FrictionModel:
         self.known = 0.0
         """The known disturbance of the last sample (to add to its input in the next estimate)."""
         self.landing = landing
+        self.rest_decay = rest_decay
+        self.floor = _REST_DECAY_FLOOR if rest_decay else _FLOOR
         self.last_input = 0.0
         """The input of the last sample (the controller sets it): a breakaway's tells the friction."""
 
@@ -147,10 +161,10 @@ class FrictionModel:
         if k_star > 0:
             self.level = self.coulomb
         elif moving and self.direction and direction != self.direction:
-            self.level = max(_DECAY * self.level, _FLOOR * self.coulomb)
+            self.level = max(_DECAY * self.level, self.floor * self.coulomb)
         if moving:
             self.direction = direction
-        self.known = -(self.level if moving else self.coulomb) * direction
+        self.known = -(self.level if moving or self.rest_decay else self.coulomb) * direction
         return self.known, None
 
     def _update_hold(self, error: float, speed: float, y: float, y_ref: float, k_star: int) -> None:

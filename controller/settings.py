@@ -214,6 +214,7 @@ class ControllerSettings:
         "friction_hold_band": ARRAY,
         "friction_rest_velocity": ARRAY,
         "friction_landing": bool,
+        "friction_rest_decay": bool,
         "input_delay": int,
         "adaptation": bool,
     }
@@ -296,6 +297,11 @@ class ControllerSettings:
     point from the motion (:mod:`controller.landing`; a rigid axis model, ``input_delay`` 0). Off (the
     default): the planner corrects it."""
 
+    friction_rest_decay: bool = False
+    """With ``friction_coulomb``: after the arrival, start a carriage from rest with the Coulomb level as
+    decayed by the reversals (down to 0.7 of it), not the full level (:mod:`controller.friction`): no
+    kick past a breakaway level below the modelled one. Off (the default): the full level."""
+
     input_delay: int = 0
     """Samples from a computed input to the plant: 0 when the input computed from y_k acts over
     [t_k, t_k+1] (``cosim run``); 1 for a drive that applies it at t_k+1, or a parallel (Jacobi)
@@ -334,6 +340,6 @@ class ControllerSettings:
             name = type(self.estimator_moving).__name__
             raise SettingsError(f"estimator_moving: expected an EstimatorSettings but found {name}")
         _check_friction(self.friction_coulomb, self.friction_hold_band, self.friction_rest_velocity)
-        for name in ("warm_start", "adaptation", "friction_landing"):
+        for name in ("warm_start", "adaptation", "friction_landing", "friction_rest_decay"):
             if not isinstance(getattr(self, name), bool):
                 raise SettingsError(f"{name}: expected true or false but found {getattr(self, name)!r}")

@@ -137,6 +137,7 @@ def _config(tables: ControllerTables, scenario: str) -> str:
     for name in friction:
         lines.append(f"#define EOMPC_{name.upper()} {c_literal(k.get(name, 0.0))}")
     lines.append(f"#define EOMPC_MIN_HOLD_SAMPLES {int(k.get('min_hold_samples', 0))}")
+    lines.append(f"#define EOMPC_REST_DECAY {int(k.get('rest_decay', 0))} /* friction_rest_decay */")
     lines.append(f"#define EOMPC_LANDING {int(k.get('landing', 0))} /* controller.landing (friction_landing) */")
     for name in ("dt", "alpha", "phi1", "phi2", "gain", "jump", "spreads", "brake", "reach"):
         lines.append(f"#define EOMPC_LAND_{name.upper()} {c_literal(k.get('land_' + name, 0.0))}")

@@ -489,7 +489,7 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
         if (f->level < EOMPC_FLOOR * EOMPC_COULOMB) f->level = EOMPC_FLOOR * EOMPC_COULOMB;
     }
     if (moving) f->direction = direction;
-    f->known = -(moving ? f->level : EOMPC_COULOMB) * direction;
+    f->known = -(moving || EOMPC_REST_DECAY ? f->level : EOMPC_COULOMB) * direction;
     *hold = 0;
     return f->known;
 }
