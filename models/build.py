@@ -12,6 +12,7 @@ Example::
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import re
@@ -82,19 +83,42 @@ def source_files(plant: str = "linear_motor", fmi_version: int = 2) -> list[Path
     return files + [_PACKAGE / "build.py", _PACKAGE / "codegen.py"]
 
 
+_DIGEST_PREFIX = "offset-free-eompc sources sha256 "
+"""The archive comment of a built-in plant's FMU, followed by :func:`sources_digest`."""
+
+
+def sources_digest(plant: str = "linear_motor", fmi_version: int = 2) -> str:
+    """SHA-256 of the names and contents of :func:`source_files`: what the FMU was built from."""
+    digest = hashlib.sha256()
+    for path in source_files(plant, fmi_version):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def _built_from(target: Path) -> str | None:
+    """The sources digest in the archive's comment, or None (not one of ours, or unreadable)."""
+    try:
+        with zipfile.ZipFile(target) as archive:
+            comment = archive.comment.decode(errors="replace")
+    except (OSError, zipfile.BadZipFile):
+        return None
+    return comment[len(_DIGEST_PREFIX) :] if comment.startswith(_DIGEST_PREFIX) else None
+
+
 def ensure_fmu(
     plant: str = "linear_motor",
     fmi_version: int = 2,
     out_dir: Path | None = None,
     announce: Callable[[str], object] | None = None,
 ) -> Path:
-    """Return the FMU, building it first when it is missing or older than any of its sources;
-    `announce` gets a line before a build (``Building linear_motor.fmu (first run) ...``)."""
+    """Return the FMU, building it first when it is missing or was built from other sources (the
+    digest of its sources is the archive's comment: by content, not by time, so that two checkouts
+    sharing the cache folder never run each other's plant); `announce` gets a line before a build
+    (``Building linear_motor.fmu (first run) ...``)."""
     target = fmu_path(plant, fmi_version, out_dir)
     why = "first run"
     if target.is_file():
-        newest = max(p.stat().st_mtime for p in source_files(plant, fmi_version))
-        if target.stat().st_mtime >= newest:
+        if _built_from(target) == sources_digest(plant, fmi_version):
             return target
         why = "its sources changed"
     if announce is not None:
@@ -132,7 +156,7 @@ def build_fmu(plant: str = "linear_motor", fmi_version: int = 2, out_dir: Path |
         else:
             (sources / "buildDescription.xml").write_text(build_description(description.model_identifier, c_files))
         (root / "modelDescription.xml").write_text(model_description)
-        zip_atomically(root, target)
+        zip_atomically(root, target, _DIGEST_PREFIX + sources_digest(plant, fmi_version))
     return target
 
 
@@ -273,12 +297,14 @@ def build_description(model_identifier: str, c_files: list[str], include_dirs: t
     )
 
 
-def zip_atomically(root: Path, target: Path) -> None:
-    """Zip the folder `root` into `target` through a temporary file renamed over it."""
+def zip_atomically(root: Path, target: Path, comment: str = "") -> None:
+    """Zip the folder `root` into `target` through a temporary file renamed over it; ``comment``
+    becomes the archive's comment (the built-in plants: the digest of their sources)."""
     handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(handle)
     try:
         with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.comment = comment.encode()
             for path in sorted(root.rglob("*")):
                 if path.is_file():
                     archive.write(path, path.relative_to(root).as_posix())

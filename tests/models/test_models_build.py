@@ -116,10 +116,20 @@ def test_ensure_fmu_builds_when_missing_or_stale_and_reuses_otherwise(tmp_path):
     stamp = path.stat().st_mtime_ns
     assert build.ensure_fmu("linear_motor", 2, tmp_path) == path
     assert path.stat().st_mtime_ns == stamp  # up to date: not rebuilt
-    os.utime(path, (1_000_000, 1_000_000))  # older than every source
-    build.ensure_fmu("linear_motor", 2, tmp_path)
-    assert path.stat().st_mtime > 1_000_000
+    os.utime(path, (1_000_000, 1_000_000))  # older than every source: the content decides, not the time
+    assert build.ensure_fmu("linear_motor", 2, tmp_path) == path and path.stat().st_mtime == 1_000_000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["linear_motor.fmu"]  # no temporary files left
+
+
+def test_an_fmu_built_from_other_sources_is_rebuilt_even_when_newer(tmp_path):
+    """Another checkout sharing the cache built its (changed) plant there: ours is rebuilt, by content."""
+    path = build.ensure_fmu("linear_motor", 2, tmp_path)
+    with zipfile.ZipFile(path, "a") as archive:
+        archive.comment = b"offset-free-eompc sources sha256 " + b"0" * 64
+    os.utime(path, None)  # newer than every source
+    build.ensure_fmu("linear_motor", 2, tmp_path)
+    with zipfile.ZipFile(path) as archive:
+        assert archive.comment.decode().endswith(build.sources_digest("linear_motor", 2))
 
 
 def test_default_fmu_dir_follows_the_environment(monkeypatch, tmp_path):
