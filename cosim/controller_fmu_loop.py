@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controller.reference import Move, active_move
+from cosim import preroll
 from cosim.actuation import ActuationDelay
 from cosim.controller_fmu import STATUS_TEXT, ControllerFmu
 from cosim.signals import Signals
@@ -62,16 +63,23 @@ def loop(
     progress: Progress | None,
     stop: StopRequest,
     pacer: Pacer | None = None,
-) -> None:
-    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant.
+) -> preroll.Hold | None:
+    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant;
+    after the hold before t = 0, when the run has one (its outcome returned; None: no hold).
     Lean: plain floats and lists, the arrays bound once (the per-sample cost is the plant's)."""
     info, a = ctrl.info, run.arrays
     dt, steps = info.dt, run.noise.size
     req = requests(run.moves, steps, dt)
     noise = run.noise.tolist()
-    first = plant.read()
-    y0 = first.position + noise[0]
-    ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
+    hold, delay = None, ActuationDelay(run.actuation_delay)
+    if run.hold_noise.size:  # the FMU started at t = -hold and servoed at y0: its state carries over
+        hold = preroll.hold_controller_fmu(run.hold_noise, ctrl, plant, delay, stop)
+        first = plant.read()
+        y0 = hold.start_position
+    else:
+        first = plant.read()
+        y0 = first.position + noise[0]
+        ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
     step = ctrl.stepper(dt)
     reals, ints = ctrl.reals, ctrl.ints
     no_estimate = info.nd == 0
@@ -93,7 +101,7 @@ def loop(
         a["current"],
         a["current_computed"],
     )
-    delayed = ActuationDelay(run.actuation_delay) if run.actuation_delay else None
+    delayed = delay if run.actuation_delay else None
     every = max(1, steps // 100)
     clock = time.perf_counter
     for k in range(steps) if pacer is None else pacer.paced(steps):
@@ -124,6 +132,7 @@ def loop(
         plant.step(dt)
         if progress is not None and (k % every == 0 or k == steps - 1):
             progress(k + 1, steps)
+    return hold
 
 
 def _record(

@@ -13,7 +13,7 @@ import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -22,7 +22,7 @@ import numpy as np
 
 import controller as ctl
 from cosim import controller_fmu as ctrl_fmu
-from cosim import controller_fmu_loop, interrupts
+from cosim import controller_fmu_loop, interrupts, preroll
 from cosim import fmu as fmu_mod
 from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
@@ -197,6 +197,14 @@ class Prepared:
     plant: tuple[Path, fmu_mod.Mapping, dict[str, Any]]  # the FMU, its variables, its parameters
     realtime: float | None = None  # pace the loop at this factor of real time; None: as fast as it goes
     actuation_delay: int = 0  # samples between a computed current and the plant's (cosim.actuation)
+    # the measurement noise of the servo hold before t = 0 (`cosim.preroll`), one value per sample;
+    # empty: no hold
+    hold_noise: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def start_time(self) -> float:
+        """The plant FMU's start time: before t = 0 by the hold."""
+        return -self.hold_noise.size * self.controller.dt
 
 
 _Prepared = Prepared  # the loop's name for it
@@ -230,6 +238,7 @@ def prepare(
     mapping = fmu_mod.Mapping(v.input, v.position, v.velocity or None, v.disturbance or None)
     dt = controller.dt
     steps = int(round(scenario.duration / dt))
+    held = int(round(scenario.settle_before / dt))
     settings = scenario.controller_for(kind).settings
     kinds = [k for k in ("rrd", "mcap") if getattr(scenario.logs, k)] if logs is None else list(logs)
     stem = log_stem(scenario, kind, out) if kinds else None
@@ -257,10 +266,12 @@ def prepare(
             logs=log_paths,
             controller_fmu=None if controller_fmu is None else str(controller_fmu),
             actuation_delay=actuation_delay,
+            settle_before=held * dt,
         ),
         plant=(path, mapping, dict(scenario.plant.parameters)),
         realtime=realtime,
         actuation_delay=actuation_delay,
+        hold_noise=preroll.hold_noise(scenario.noise.seed, scenario.noise.std, steps, held),
     )
 
 
@@ -281,9 +292,9 @@ def execute(run: Prepared, progress: Progress | None = None, session: Session | 
     path, mapping, parameters = run.plant
     plant_context: AbstractContextManager[fmu_mod.Plant]
     if session is not None:
-        plant_context = nullcontext(session.plant(path, mapping, parameters))
+        plant_context = nullcontext(session.plant(path, mapping, parameters, start_time=run.start_time))
     else:
-        plant_context = fmu_mod.Plant(path, mapping, parameters)
+        plant_context = fmu_mod.Plant(path, mapping, parameters, start_time=run.start_time)
     with plant_context as plant:
         if isinstance(run.controller, ctrl_fmu.ControllerInfo):
             with ctrl_fmu.ControllerFmu(run.controller) as controller:
@@ -303,9 +314,10 @@ def _execute(
     stop = _StopRequest()
     pacer = Pacer(run.controller.dt, run.realtime) if run.realtime else None
     start = time.perf_counter()
+    hold = None
     try:
         with interrupts.handled(stop.handler):
-            _run_loop(run, plant, controller, recorders, progress, stop, pacer)
+            hold = _run_loop(run, plant, controller, recorders, progress, stop, pacer)
     except KeyboardInterrupt as exc:
         stop.finalising = True
         stop.signum = stop.signum or interrupts.signum_of(exc)
@@ -324,7 +336,7 @@ def _execute(
             steps = run.noise.size if error is None else _samples_done(run.arrays)
             misses = None if pacer is None else pacer.misses
             summary = summarize(
-                run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error, deadline_misses=misses
+                run.summary, run.arrays, steps=steps, wall_time_s=wall, error=error, deadline_misses=misses, hold=hold
             )
             closing_error = _finalise(recorders, summary)
     if error is None and stop.signum is not None:
@@ -383,14 +395,14 @@ def _run_loop(
     progress: Progress | None,
     stop: _StopRequest,
     pacer: Pacer | None,
-) -> None:
-    """The loop of the run's controller: the controller FMU's (`controller_fmu_loop.loop`) or the Python one's."""
+) -> preroll.Hold | None:
+    """The loop of the run's controller: the controller FMU's (`controller_fmu_loop.loop`) or the Python
+    one's; what the hold before t = 0 left (None: no hold)."""
     if controller_fmu is not None:
-        controller_fmu_loop.loop(run, plant, controller_fmu, recorders, progress, stop, pacer)
-    elif isinstance(run.controller, ctl.Controller):
-        _loop(run, run.controller, plant, recorders, progress, stop, pacer)
-    else:
-        raise TypeError(f"the controller FMU {run.controller.path.name} was not opened")
+        return controller_fmu_loop.loop(run, plant, controller_fmu, recorders, progress, stop, pacer)
+    if isinstance(run.controller, ctl.Controller):
+        return _loop(run, run.controller, plant, recorders, progress, stop, pacer)
+    raise TypeError(f"the controller FMU {run.controller.path.name} was not opened")
 
 
 def _loop(
@@ -401,16 +413,22 @@ def _loop(
     progress: Progress | None,
     stop: _StopRequest,
     pacer: Pacer | None = None,
-) -> None:
+) -> preroll.Hold | None:
     moves, noise, a = run.moves, run.noise, run.arrays
     dt, steps = controller.dt, noise.size
     u_min, u_max = run.current_bounds
-    first = plant.read()
-    y0 = first.position + noise[0]
-    controller.reset(y0)
+    delayed = ActuationDelay(run.actuation_delay)
+    hold = None
+    if run.hold_noise.size:  # servoing at the start position before t = 0: the state carries over
+        hold = preroll.hold_controller(run.hold_noise, controller, plant, delayed, stop)
+        first = plant.read()
+        y0 = hold.start_position
+    else:
+        first = plant.read()
+        y0 = first.position + noise[0]
+        controller.reset(y0)
     every = max(1, steps // 100)
     clock = time.perf_counter
-    delayed = ActuationDelay(run.actuation_delay)
     for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
@@ -460,3 +478,4 @@ def _loop(
         plant.step(dt)
         if progress is not None and (k % every == 0 or k == steps - 1):
             progress(k + 1, steps)
+    return hold

@@ -54,6 +54,7 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
         ("plant FMU", s.fmu),
         *((("controller FMU", s.controller_fmu),) if s.controller_fmu else ()),
         *((("actuation delay", f"{s.actuation_delay} samples"),) if s.actuation_delay else ()),
+        *((("servo hold before t = 0", _hold(s)),) if s.settle_before_s else ()),
         ("energy sum u^2", f"{s.energy_A2:.2f} A^2"),
         ("RMS error, last window (measured / true)", f"{_um(s.rms_error_m)} / {_um(s.rms_error_true_m)}"),
         ("max |u|", f"{s.max_abs_current_A:.3f} A"),
@@ -82,6 +83,16 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
     for row in rows:
         table.add_row(*row)
     console.print(table)
+
+
+def _hold(s: RunSummary) -> str:
+    """The servo hold before t = 0: its length, how far it moved the carriage, the estimate at its end."""
+    if s.settle_motion_m is None:
+        return f"{s.settle_before_s:g} s (not completed)"
+    estimate = (
+        "" if s.settle_disturbance_estimate_A is None else f", d-hat {s.settle_disturbance_estimate_A:.4f} A at its end"
+    )
+    return f"{s.settle_before_s:g} s (carriage moved {_um(s.settle_motion_m)}{estimate})"
 
 
 def print_comparison(result: Comparison, console: Console | None = None) -> None:

@@ -266,6 +266,12 @@ def _check_controller(s: Scenario, path: tuple[str, ...], c: ControllerSpec, src
         raise src.error(
             ("duration",), f"expected a whole number (>= 1) of sample times {c.model.dt:g} s, found {s.duration:g} s"
         )
+    held = s.settle_before / c.model.dt
+    if abs(held - round(held)) > 1e-9 * max(1.0, held):
+        raise src.error(
+            ("settle_before",),
+            f"expected a whole number of sample times {c.model.dt:g} s (0: no hold), found {s.settle_before:g} s",
+        )
     bounds = _position_bounds(c)
     for i, move in enumerate(s.moves):
         if bounds is not None and not bounds[0] <= move.target <= bounds[1]:

@@ -4,8 +4,8 @@ the scenario accepted (an infinite duration, a negative seed, a horizon that fil
 The rules (each error names the key and its line, or "from --set"):
 
 - every number is finite, except the bounds u_min, u_max, y_min, y_max (an infinite bound is no bound);
-- duration > 0, and at most ``MAX_SAMPLES`` samples of the controller's sample time (one simulated
-  hour at 10 ms is 360 000 samples); every array of the run is this long;
+- duration > 0, settle_before >= 0, and together at most ``MAX_SAMPLES`` samples of the controller's
+  sample time (one simulated hour at 10 ms is 360 000 samples); every array of the run is this long;
 - controller.n_max (and every by_kind n_max) at most ``MAX_HORIZON`` samples: the controller's
   matrices grow with its square and more (300 samples take 1.2 GB and 15 s to build);
 - noise.std in [0, 1] m, noise.seed >= 0;
@@ -54,6 +54,8 @@ def check_ranges(s: Scenario, src: Source) -> None:
     _check_finite(s, (), src)
     if not s.duration > 0:
         fail("duration", f"expected a positive run length in seconds, found {s.duration}")
+    if not s.settle_before >= 0:
+        fail("settle_before", f"expected a hold time >= 0 s before t = 0 (0: none), found {s.settle_before}")
     if not 0 <= s.noise.std <= MAX_NOISE_STD:
         fail("noise.std", f"expected a standard deviation in [0, {MAX_NOISE_STD:g}] m, found {s.noise.std}")
     if s.noise.seed < 0:
@@ -90,13 +92,16 @@ def _check_plant(s: Scenario, src: Source) -> None:
 
 
 def check_horizon(s: Scenario, dt: float, src: Source) -> None:
-    """The run's length in samples of `dt` is bounded (checked before any array is allocated)."""
-    samples = s.duration / dt
+    """The run's length in samples of `dt`, with the hold before it, is bounded (checked before any
+    array is allocated)."""
+    samples = (s.duration + s.settle_before) / dt
     if samples > MAX_SAMPLES:
+        key = "settle_before" if s.settle_before > s.duration else "duration"
         raise src.error(
-            ("duration",),
+            (key,),
             f"expected at most {MAX_SAMPLES} samples of {dt:g} s ({MAX_SAMPLES * dt:g} s), "
-            f"found {s.duration:g} s ({samples:.3g} samples)",
+            f"found {s.duration + s.settle_before:g} s{' with settle_before' if s.settle_before else ''} "
+            f"({samples:.3g} samples)",
         )
 
 

@@ -128,6 +128,9 @@ class Scenario:
     name: str
     duration: float  # simulated time [s]
     description: str = ""
+    # Seconds the controller servos at the start position before t = 0 (servo enabled, no move), the
+    # plant and the controller carried over into the run; a whole number of samples, 0 = none.
+    settle_before: float = 0.0
     plant: PlantSpec = field(default_factory=PlantSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     moves: list[MoveRequest] = field(default_factory=list)

@@ -23,13 +23,15 @@ class Session:
         self._plants: dict[tuple[str, fmu_mod.Mapping], fmu_mod.Plant] = {}
         self._controllers: dict[bytes, ctl.Controller] = {}
 
-    def plant(self, path: Path, mapping: fmu_mod.Mapping, parameters: dict[str, Any]) -> fmu_mod.Plant:
+    def plant(
+        self, path: Path, mapping: fmu_mod.Mapping, parameters: dict[str, Any], *, start_time: float = 0.0
+    ) -> fmu_mod.Plant:
         key = (str(Path(path).resolve()), mapping)
         plant = self._plants.get(key)
         if plant is None:
-            plant = self._plants[key] = fmu_mod.Plant(path, mapping, parameters)
+            plant = self._plants[key] = fmu_mod.Plant(path, mapping, parameters, start_time=start_time)
         else:
-            plant.reset(parameters)
+            plant.reset(parameters, start_time=start_time)
         return plant
 
     def controller(self, scenario: Scenario, kind: str) -> ctl.Controller:

@@ -12,6 +12,8 @@ Definitions (also in the README):
   max(K*, N_min) (the request was too short: the move became time-optimal); then the latest arrival
   t + N dt planned at such a sample. (The last N_min - 1 samples of every move plan past the arrival
   by construction, docs/conventions.md §5; that is not a longer motion.)
+- the servo hold before t = 0 (`settle_before`, `cosim.preroll`) counts in none of these; the summary
+  gives its length, the disturbance estimate at its end and how far the carriage moved during it.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from cosim.jsonsafe import json_safe
 
 if TYPE_CHECKING:
     from controller.reference import Move
+    from cosim.preroll import Hold
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,9 @@ class RunSummary:
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
     controller_fmu: str | None = None  # the controller FMU that ran in place of the Python controller
     actuation_delay: int = 0  # samples between a computed current and the plant's (--actuation-delay)
+    settle_before_s: float = 0.0  # the servo hold before t = 0 (the scenario's settle_before)
+    settle_disturbance_estimate_A: float | None = None  # the estimate at the hold's end (None: no hold or no estimate)
+    settle_motion_m: float | None = None  # max |true position - its value at the hold's start| during the hold
 
     def to_dict(self) -> dict[str, Any]:
         result = json_safe(asdict(self))
@@ -110,6 +116,7 @@ class SummaryInputs:
     logs: dict[str, str | None] = field(default_factory=lambda: {"rrd": None, "mcap": None, "summary": None})
     controller_fmu: str | None = None  # the controller FMU of `cosim run --controller-fmu`
     actuation_delay: int = 0  # `cosim run --actuation-delay`
+    settle_before: float = 0.0  # the scenario's servo hold before t = 0 [s]
 
 
 def summarize(
@@ -120,9 +127,11 @@ def summarize(
     wall_time_s: float,
     error: str | None = None,
     deadline_misses: int | None = None,
+    hold: Hold | None = None,
 ) -> RunSummary:
     """The summary of the first `steps` samples of a run (fewer than planned when it failed, with the
-    `error` that stopped it)."""
+    `error` that stopped it); `hold`: what the servo hold before t = 0 left (None: none, or it did not
+    end)."""
     a = {k: v[:steps] for k, v in arrays.items()}
     u = a["current"]
     err_true = a["position_ref"] - a["position_true"]
@@ -156,7 +165,14 @@ def summarize(
         logs=dict(inputs.logs),
         controller_fmu=inputs.controller_fmu,
         actuation_delay=inputs.actuation_delay,
+        settle_before_s=inputs.settle_before,
+        settle_disturbance_estimate_A=_finite(hold.disturbance_estimate) if hold is not None else None,
+        settle_motion_m=hold.motion if hold is not None else None,
     )
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
 
 
 def _move_summary(inputs: SummaryInputs, i: int, a: dict[str, np.ndarray], err_true: np.ndarray) -> MoveSummary:

@@ -157,6 +157,9 @@ def _write_system(
     else:
         s = plant_choice.mapped(load_scenario(scenario, (*sets, "controller.input_delay=1"), model_file, fmu))
         click.echo("SSP system: its controller is exported with controller.input_delay = 1 (a parallel master)")
+    if s.settle_before and not any(item.split("=", 1)[0] == "settle_before" for item in sets):
+        s = replace(s, settle_before=0.0)  # write_ssp refuses a hold that --set asks for
+        click.echo("SSP system: without the servo hold before t = 0 (settle_before = 0: both FMUs start at t = 0)")
     plant = plant_path(replace(s, plant=replace(s.plant, fmi_version=2)), fmu)
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as work:  # the FMU goes into the .ssp
         system_c = export_c(s, kind, Path(work) / "c")

@@ -139,6 +139,11 @@ def write_ssp(
     out = Path(out)
     if out.suffix != ".ssp":
         raise SspError(f"out = {str(out)!r}: expected a file name ending in .ssp")
+    if scenario.settle_before:
+        raise SspError(
+            f"settle_before = {scenario.settle_before:g} s: the exported system starts both FMUs at t = 0, "
+            "without the servo hold before it; expected settle_before = 0 (--set settle_before=0)"
+        )
     dt = scenario.controller_for(kind).model.lti().dt
     steps = int(round(scenario.duration / dt))
     _check_time(dt, "the sample time dt")

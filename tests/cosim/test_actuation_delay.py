@@ -34,7 +34,8 @@ def test_the_delay_applies_each_current_one_sample_late() -> None:
 
 
 def test_the_run_records_what_the_plant_got_and_what_was_computed() -> None:
-    result = master.run(sc.load("paper", DELAYED["paper"]), logs=[], actuation_delay=1)
+    # without the servo hold before t = 0 (test_start_hold.py: with it, the queue is full at t = 0)
+    result = master.run(sc.load("paper", [*DELAYED["paper"], "settle_before=0"]), logs=[], actuation_delay=1)
     a = result.arrays
     np.testing.assert_array_equal(a["current"][1:], a["current_computed"][:-1])
     assert a["current"][0] == a["current_computed"][0]

@@ -123,7 +123,7 @@ def test_a_step_size_that_is_not_the_sample_time_is_a_one_line_error():
 
 
 def test_a_failing_controller_fmu_ends_the_run_with_one_line_and_keeps_the_logs(tmp_path):
-    s = scenario("paper")
+    s = scenario("paper", ("settle_before=0",))  # failing in the hold: test_start_hold.py
     prepared = master.prepare(s, controller_fmu=controller_fmu("paper", "eompc", 2), logs=["mcap"], out=tmp_path)
     wrong = dataclasses.replace(prepared, controller=dataclasses.replace(prepared.controller, dt=0.02))
     outcome = master.execute(wrong)
@@ -199,7 +199,7 @@ def test_the_logged_status_texts_are_the_c_steps_own():
 
 
 def test_an_actuation_delay_delays_the_controller_fmu_current_as_the_python_one():
-    s = scenario("paper")
+    s = scenario("paper", ("settle_before=0",))  # u_0 over two samples; with the hold: test_start_hold.py
     python = master.run(s, logs=[], actuation_delay=1)
     exported = master.run(s, controller_fmu=controller_fmu("paper", "offset-free-eompc", 2), logs=[], actuation_delay=1)
     _same_plan_choices(python, exported)

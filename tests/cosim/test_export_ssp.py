@@ -40,6 +40,7 @@ CURRENT_TOL = 1e-9  # A
 # ulp of y (1e-17 m) that motor's stick-slip loop grows to 1e-12 m and 1.6e-9 A (measured).
 CURRENT_TOL_NOISE = 1e-8  # A
 NOISELESS = ("noise.std=0",)
+NO_HOLD = ("settle_before=0",)  # write_ssp refuses the servo hold before t = 0 (test_start_hold.py)
 
 
 def _libcosimpy() -> None:
@@ -74,7 +75,7 @@ def _ssd(path: Path) -> Any:
 
 @pytest.fixture(scope="module")
 def paper_ssp(plant_fmu: Path, paper_controller: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    scenario = sc.load("paper", list(NOISELESS))
+    scenario = sc.load("paper", [*NO_HOLD, *NOISELESS])
     return write_ssp(plant_fmu, paper_controller, scenario, tmp_path_factory.mktemp("ssp") / "paper.ssp")
 
 
@@ -136,7 +137,7 @@ def test_the_moves_are_a_libcosim_scenario_half_a_sample_before_their_sample(pap
 def test_the_measurement_noise_is_an_offset_then_biases(
     plant_fmu: Path, paper_controller: Path, tmp_path: Path
 ) -> None:
-    scenario = sc.load("paper")
+    scenario = sc.load("paper", list(NO_HOLD))
     ssp = write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "noisy.ssp")
     noise = master.prepare(scenario, logs=[]).noise  # what cosim run adds
     link = _ssd(ssp).find("ssd:System/ssd:Connections/ssd:Connection[@endConnector='position_measured']", NS)
@@ -161,7 +162,7 @@ def test_the_noisy_ssd_validates_against_the_ssp_1_0_schema(
     from fmpy.ssp import ssd as fmpy_ssd
     from lxml import etree
 
-    ssp = write_ssp(plant_fmu, paper_controller, sc.load("paper"), tmp_path / "noisy.ssp")
+    ssp = write_ssp(plant_fmu, paper_controller, sc.load("paper", list(NO_HOLD)), tmp_path / "noisy.ssp")
     schema = etree.XMLSchema(file=str(Path(fmpy_ssd.__file__).parent / "schema" / "SystemStructureDescription.xsd"))
     assert schema.validate(_ssd(ssp)), [str(e) for e in schema.error_log]
 
@@ -215,7 +216,7 @@ def test_move_events_follow_reference_at() -> None:
 
 
 def test_a_move_at_t0_is_given_as_start_values(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
-    scenario = sc.load("paper", [*NOISELESS, "moves=[{time=0.0, target=0.1, motion_time=0.5}]"])
+    scenario = sc.load("paper", [*NO_HOLD, *NOISELESS, "moves=[{time=0.0, target=0.1, motion_time=0.5}]"])
     root = _ssd(write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "t0.ssp"))
     params = root.findall("ssd:System/ssd:Elements/ssd:Component[@name='controller']//ssv:Parameter", NS)
     assert {p.get("name"): float(p[0].get("value")) for p in params} == {
@@ -249,13 +250,15 @@ def _check_equal(run: LibcosimRun, arrays: dict[str, np.ndarray], computed: list
 @pytest.fixture(scope="module")
 def noisy_paper_run(plant_fmu: Path, paper_controller: Path, tmp_path_factory: pytest.TempPathFactory) -> LibcosimRun:
     _libcosimpy()
-    ssp = write_ssp(plant_fmu, paper_controller, sc.load("paper"), tmp_path_factory.mktemp("noisy") / "paper.ssp")
+    ssp = write_ssp(
+        plant_fmu, paper_controller, sc.load("paper", list(NO_HOLD)), tmp_path_factory.mktemp("noisy") / "paper.ssp"
+    )
     return run_ssp(ssp)  # isolated: in a child process
 
 
 def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(noisy_paper_run: LibcosimRun) -> None:
     """The Python controller as an FMU, the paper's scenario with its measurement noise."""
-    arrays, computed = cosim_run(sc.load("paper"), one_sample_late=True)
+    arrays, computed = cosim_run(sc.load("paper", list(NO_HOLD)), one_sample_late=True)
     _check_equal(noisy_paper_run, arrays, computed, CURRENT_TOL)
     assert noisy_paper_run.k_star[40] == 60 and noisy_paper_run.k_star[39] == 0  # the move came at its sample
     assert np.ptp(noisy_paper_run.position) > 0.19  # it moved
@@ -268,7 +271,7 @@ def test_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
     """The Python controller as an FMU, noiseless."""
     _libcosimpy()
     controller = build_python_controller(tmp_path, name, (), kind)
-    scenario = sc.load(name, [*NOISELESS, f"controller.kind={kind}"])
+    scenario = sc.load(name, [*NO_HOLD, *NOISELESS, f"controller.kind={kind}"])
     run = run_ssp(write_ssp(plant_fmu, controller, scenario, tmp_path / f"{name}.ssp"), isolated=False)
     arrays, computed = cosim_run(scenario, one_sample_late=True)
     _check_equal(run, arrays, computed, CURRENT_TOL)
@@ -308,7 +311,7 @@ def test_the_c_controller_fmu_in_libcosim_equals_cosim_run_applying_u_one_sample
     """The exported C controller FMU (offset-free EOMPC) and the plant, from the .ssp, in libcosim
     (flexible: the flexible axis, its own variable names)."""
     _libcosimpy()
-    scenario = sc.load(name, list(overrides))
+    scenario = sc.load(name, [*NO_HOLD, *overrides])
     plant = models.ensure_fmu(scenario.builtin_plant, 2)
     run = run_ssp(write_ssp(plant, c_controller_fmu(name), scenario, tmp_path / f"{name}.ssp"))
     arrays, computed = cosim_run(scenario, one_sample_late=True)
@@ -318,7 +321,7 @@ def test_the_c_controller_fmu_in_libcosim_equals_cosim_run_applying_u_one_sample
 def test_the_zero_delay_cosim_run_differs_by_the_jacobi_delay(noisy_paper_run: LibcosimRun) -> None:
     """No libcosim algorithm closes the loop without the delay: the same system, Gauss-Seidel in
     `cosim run`, moves differently (measured: 8.7 mm at most on paper)."""
-    arrays, _ = cosim_run(sc.load("paper"), one_sample_late=False)
+    arrays, _ = cosim_run(sc.load("paper", list(NO_HOLD)), one_sample_late=False)
     assert np.max(np.abs(noisy_paper_run.position - arrays["position_true"])) > 1e-3
 
 
@@ -327,7 +330,7 @@ def test_an_fmu_failing_in_initialization_is_a_one_line_error(
 ) -> None:
     """libcosim ends its process when an FMU fails in initialization: the isolated run reports it."""
     _libcosimpy()
-    scenario = sc.load("paper", list(NOISELESS))
+    scenario = sc.load("paper", [*NO_HOLD, *NOISELESS])
     ssp = write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "bad.ssp")
     with zipfile.ZipFile(ssp) as z:
         ssd = z.read(ssp_mod.SSD_ENTRY).decode()
@@ -353,12 +356,12 @@ def test_an_fmi3_plant_is_refused(paper_controller: Path, tmp_path: Path) -> Non
     with pytest.raises(
         SspError, match=r"^plant FMU is FMI 3.0: expected FMI 2.0 \(libcosim reads FMI 1.0 and 2.0 only\)$"
     ):
-        write_ssp(fmi3, paper_controller, sc.load("paper", list(NOISELESS)), tmp_path / "x.ssp")
+        write_ssp(fmi3, paper_controller, sc.load("paper", [*NO_HOLD, *NOISELESS]), tmp_path / "x.ssp")
 
 
 def test_a_controller_fmu_without_the_interface_is_refused(plant_fmu: Path, tmp_path: Path) -> None:
     with pytest.raises(SspError, match=r"^controller FMU has no variable 'position_measured': expected a Real input$"):
-        write_ssp(plant_fmu, plant_fmu, sc.load("paper", list(NOISELESS)), tmp_path / "x.ssp")
+        write_ssp(plant_fmu, plant_fmu, sc.load("paper", [*NO_HOLD, *NOISELESS]), tmp_path / "x.ssp")
 
 
 def test_a_controller_fmu_of_another_kind_is_refused(plant_fmu: Path, tmp_path: Path) -> None:
@@ -366,18 +369,18 @@ def test_a_controller_fmu_of_another_kind_is_refused(plant_fmu: Path, tmp_path: 
     with pytest.raises(
         SspError, match=r"^controller FMU runs the 'eompc' controller: expected the scenario's 'offset-free-eompc'$"
     ):
-        write_ssp(plant_fmu, controller, sc.load("paper"), tmp_path / "x.ssp")
+        write_ssp(plant_fmu, controller, sc.load("paper", list(NO_HOLD)), tmp_path / "x.ssp")
 
 
 def test_an_unknown_plant_parameter_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
-    scenario = sc.load("paper", list(NOISELESS))
+    scenario = sc.load("paper", [*NO_HOLD, *NOISELESS])
     scenario = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, parameters={"mas": 5.0}))
     with pytest.raises(SspError, match=r"^plant.parameters.mas: the plant FMU has no parameter 'mas'$"):
         write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "x.ssp")
 
 
 def test_a_plant_parameter_out_of_its_range_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
-    scenario = sc.load("paper", [*NOISELESS, "plant.parameters.internal_step=-1"])
+    scenario = sc.load("paper", [*NO_HOLD, *NOISELESS, "plant.parameters.internal_step=-1"])
     expected = r"^plant.parameters.internal_step = -1.0: expected a value in \[1e-09, 1\] \(the FMU's min and max\)$"
     with pytest.raises(SspError, match=expected):
         write_ssp(plant_fmu, paper_controller, scenario, tmp_path / "x.ssp")
@@ -385,7 +388,7 @@ def test_a_plant_parameter_out_of_its_range_is_refused(plant_fmu: Path, paper_co
 
 def test_an_output_not_ending_in_ssp_is_refused(plant_fmu: Path, paper_controller: Path, tmp_path: Path) -> None:
     with pytest.raises(SspError, match=r"^out = '.*x.zip': expected a file name ending in .ssp$"):
-        write_ssp(plant_fmu, paper_controller, sc.load("paper", list(NOISELESS)), tmp_path / "x.zip")
+        write_ssp(plant_fmu, paper_controller, sc.load("paper", [*NO_HOLD, *NOISELESS]), tmp_path / "x.zip")
 
 
 def test_without_libcosimpy_the_run_says_how_to_install_it(paper_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -418,8 +421,9 @@ def test_cosim_export_ssp_runs_in_libcosim_as_cosim_run_with_the_delay(tmp_path:
     cmd = [sys.executable, "-c", "from cosim.entry import main; main()", "export", "paper", "--no-fmu", "--ssp"]
     done = subprocess.run([*cmd, "--out", str(tmp_path)], capture_output=True, text=True, check=True)
     assert "controller.input_delay = 1" in done.stdout
+    assert "without the servo hold before t = 0 (settle_before = 0" in done.stdout
     run = run_ssp(tmp_path / "paper_offset-free-eompc.ssp")
-    result = master.run(sc.load("paper", ["controller.input_delay=1"]), logs=[], actuation_delay=1)
+    result = master.run(sc.load("paper", [*NO_HOLD, "controller.input_delay=1"]), logs=[], actuation_delay=1)
     _check_equal(run, result.arrays, list(result.arrays["current_computed"]), CURRENT_TOL)
     assert result.summary.rms_error_true_m < 1e-6
 

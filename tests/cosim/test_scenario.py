@@ -147,7 +147,7 @@ def test_by_kind_tunes_one_controller_and_is_checked():
         ),
         (
             "controller.by_kind.eompc.y_max=0.1",
-            "moves.0.target (line 78): target 0.2 m is outside the position bounds [-0.25, 0.1] m",
+            "moves.0.target (line 79): target 0.2 m is outside the position bounds [-0.25, 0.1] m",
         ),
     ):
         with pytest.raises(sc.ScenarioError) as info:
