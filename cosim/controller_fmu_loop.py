@@ -72,8 +72,8 @@ def loop(
     req = requests(run.moves, steps, dt)
     noise = run.noise.tolist()
     hold, delay = None, ActuationDelay(run.actuation_delay)
-    if run.hold_noise.size:  # the FMU started at t = -hold and servoed at y0: its state carries over
-        hold = preroll.hold_controller_fmu(run.hold_noise, ctrl, plant, delay, stop)
+    if run.hold is not None:  # the FMU started before t = 0 and servoed at y0: its state carries over
+        hold = preroll.hold_controller_fmu(run.hold, ctrl, plant, delay, stop)
         first = plant.read()
         y0 = hold.start_position
     else:

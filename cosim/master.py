@@ -13,7 +13,7 @@ import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -197,14 +197,12 @@ class Prepared:
     plant: tuple[Path, fmu_mod.Mapping, dict[str, Any]]  # the FMU, its variables, its parameters
     realtime: float | None = None  # pace the loop at this factor of real time; None: as fast as it goes
     actuation_delay: int = 0  # samples between a computed current and the plant's (cosim.actuation)
-    # the measurement noise of the servo hold before t = 0 (`cosim.preroll`), one value per sample;
-    # empty: no hold
-    hold_noise: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    hold: preroll.HoldPlan | None = None  # the servo hold before t = 0 (`cosim.preroll`); None: none
 
     @property
     def start_time(self) -> float:
         """The plant FMU's start time: before t = 0 by the hold."""
-        return -self.hold_noise.size * self.controller.dt
+        return 0.0 if self.hold is None else -self.hold.noise.size * self.controller.dt
 
 
 _Prepared = Prepared  # the loop's name for it
@@ -271,7 +269,9 @@ def prepare(
         plant=(path, mapping, dict(scenario.plant.parameters)),
         realtime=realtime,
         actuation_delay=actuation_delay,
-        hold_noise=preroll.hold_noise(scenario.noise.seed, scenario.noise.std, steps, held),
+        hold=preroll.plan(scenario.controller_for(kind), scenario.noise.seed, scenario.noise.std, steps, held)
+        if held
+        else None,
     )
 
 
@@ -419,8 +419,8 @@ def _loop(
     u_min, u_max = run.current_bounds
     delayed = ActuationDelay(run.actuation_delay)
     hold = None
-    if run.hold_noise.size:  # servoing at the start position before t = 0: the state carries over
-        hold = preroll.hold_controller(run.hold_noise, controller, plant, delayed, stop)
+    if run.hold is not None:  # servoing at the start position before t = 0: the state carries over
+        hold = preroll.hold_controller(run.hold, controller, plant, delayed, stop)
         first = plant.read()
         y0 = hold.start_position
     else:

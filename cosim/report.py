@@ -86,13 +86,16 @@ def print_run(s: RunSummary, console: Console | None = None) -> None:
 
 
 def _hold(s: RunSummary) -> str:
-    """The servo hold before t = 0: its length, how far it moved the carriage, the estimate at its end."""
+    """The servo hold before t = 0: its length, how far it moved the carriage, the disturbance caught in
+    its first sample and the estimate at its end."""
     if s.settle_motion_m is None:
         return f"{s.settle_before_s:g} s (not completed)"
-    estimate = (
-        "" if s.settle_disturbance_estimate_A is None else f", d-hat {s.settle_disturbance_estimate_A:.4f} A at its end"
-    )
-    return f"{s.settle_before_s:g} s (carriage moved {_um(s.settle_motion_m)}{estimate})"
+    parts = [f"carriage moved {_um(s.settle_motion_m)}"]
+    if s.settle_disturbance_caught_A is not None:
+        parts.append(f"caught {s.settle_disturbance_caught_A:.3f} A")
+    if s.settle_disturbance_estimate_A is not None:
+        parts.append(f"d-hat {s.settle_disturbance_estimate_A:.4f} A at its end")
+    return f"{s.settle_before_s:g} s ({', '.join(parts)})"
 
 
 def print_comparison(result: Comparison, console: Console | None = None) -> None:

@@ -86,6 +86,7 @@ class RunSummary:
     controller_fmu: str | None = None  # the controller FMU that ran in place of the Python controller
     actuation_delay: int = 0  # samples between a computed current and the plant's (--actuation-delay)
     settle_before_s: float = 0.0  # the servo hold before t = 0 (the scenario's settle_before)
+    settle_disturbance_caught_A: float | None = None  # measured in the hold's first sample (None: nothing caught)
     settle_disturbance_estimate_A: float | None = None  # the estimate at the hold's end (None: no hold or no estimate)
     settle_motion_m: float | None = None  # max |true position - its value at the hold's start| during the hold
 
@@ -166,6 +167,7 @@ def summarize(
         controller_fmu=inputs.controller_fmu,
         actuation_delay=inputs.actuation_delay,
         settle_before_s=inputs.settle_before,
+        settle_disturbance_caught_A=_finite(hold.caught) if hold is not None else None,
         settle_disturbance_estimate_A=_finite(hold.disturbance_estimate) if hold is not None else None,
         settle_motion_m=hold.motion if hold is not None else None,
     )

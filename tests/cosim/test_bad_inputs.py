@@ -185,6 +185,6 @@ def test_an_n_min_too_short_for_the_model_names_its_key(private_tmp):
     model = str(resources.files("cosim").joinpath("scenarios", "flexible_axis.model.toml"))
     assert_error(
         cosim("run", "--model", model, "--no-logs"),
-        "scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line 72): expected at least n/m = 4 "
+        "scenario 'motor': controller.by_kind.offset-free-eompc.n_min (line 73): expected at least n/m = 4 "
         "samples (to reach rest from any state) but found 3",
     )

@@ -29,9 +29,10 @@ ABSOLUTE_M = 1e-15  # for positions that are (close to) zero
 # The paper's Table I, as published, and how far this project's `paper` scenario may lie from it.
 # Offset-free EOMPC spends 10 % more than the table: our cogging table puts a ripple along the path
 # that the paper's Fig. 2 shows but does not give as data (docs/conventions.md, "Cogging"); with a
-# constant 0.369 A disturbance the same loop spends 125.7 A^2, 3 % above. The baselines lie within 2 %.
+# constant 0.369 A disturbance the same loop spends 125.7 A^2, 3 % above. The baselines lie within 2 %
+# (offset-free MPC 1.4 % below since the servo hold before t = 0: it no longer fights its own start).
 PUBLISHED_ENERGY_A2 = {"offset-free-eompc": 122.52, "eompc": 139.04, "offset-free-mpc": 200.81}
-PAPER_BAND = {"offset-free-eompc": (0.08, 0.12), "eompc": (0.0, 0.02), "offset-free-mpc": (0.0, 0.02)}
+PAPER_BAND = {"offset-free-eompc": (0.08, 0.12), "eompc": (0.0, 0.02), "offset-free-mpc": (-0.02, 0.02)}
 
 
 def figures(name: str, kind: str) -> dict[str, float | None]:

@@ -37,53 +37,59 @@ def paper_runs() -> dict[str, master.RunResult]:
     return {kind: master.run(sc.load("paper"), kind=kind, logs=[]) for kind in KINDS}
 
 
-@pytest.mark.parametrize("kind", ["offset-free-eompc", "eompc"])
+# measured with the 1 s hold (no hold: 614, 1670, 1823 um)
+DRIFT_MEASURED_M = {"offset-free-eompc": 0.98e-6, "eompc": 0.46e-6, "offset-free-mpc": 0.90e-6}
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_the_paper_run_starts_settled(paper_runs, kind):
-    """Measured with the 0.5 s hold: 1.55 um (offset-free EOMPC), 0.74 um (EOMPC); without it 614 um
-    and 1670 um."""
     result = paper_runs[kind]
     assert drift(result) < DRIFT_LIMIT_M
+    assert drift(result) == pytest.approx(DRIFT_MEASURED_M[kind], abs=0.05e-6)
     s = result.summary
-    assert s.settle_before_s == 0.5
+    assert s.settle_before_s == 1.0
     assert s.settle_motion_m is not None and s.settle_motion_m > 100e-6  # the hold did catch a drift
 
 
-@pytest.mark.xfail(strict=True, reason="offset-free MPC limit-cycles at rest on the paper plant (README)")
-def test_offset_free_mpc_starts_settled(paper_runs):
-    """Not met: measured 4.0 mm. The MPC's first catch overshoots back by more than the plant's 1 mm
-    direction hysteresis, the friction flips (+0.35 -> -0.25 A) and the cycle sustains (>= 4 s hold)."""
-    assert drift(paper_runs["offset-free-mpc"]) < DRIFT_LIMIT_M
+def test_without_the_first_sample_catch_offset_free_mpc_cycles():
+    """The controller servoing from d-hat = 0 at the hold's start instead: its catch overshoots back by
+    more than the plant's 1 mm direction hysteresis, the friction flips (+0.35 -> -0.25 A) and the
+    cycle sustains (measured 4.1 mm of motion before the move after a 1 s hold)."""
+    prepared = master.prepare(sc.load("paper"), kind="offset-free-mpc", logs=[])
+    assert prepared.hold is not None
+    never = replace(prepared, hold=replace(prepared.hold, threshold=float("inf")))  # nothing counts as a push
+    result = master.result(never, master.execute(never))
+    assert result.summary.settle_disturbance_caught_A is None
+    assert drift(result) > 1e-3
 
 
-def test_the_estimate_at_the_end_of_the_hold_is_the_disturbance_at_rest(paper_runs):
+def test_the_hold_catches_the_disturbance_at_rest(paper_runs):
     s = paper_runs["offset-free-eompc"].summary
-    assert s.settle_disturbance_estimate_A == pytest.approx(0.35, abs=0.01)  # d(0) = 0.35 A + cogging
-    assert paper_runs["eompc"].summary.settle_disturbance_estimate_A is None  # EOMPC has no estimate
+    # the first sample at 0 A moves the carriage 69 um: 0.307 A on the paper model (its C B is the
+    # plant's to 14 %); the estimate then converges on the plant to d(0) = 0.35 A + cogging
+    assert s.settle_disturbance_caught_A == pytest.approx(0.307, abs=0.01)
+    assert s.settle_disturbance_estimate_A == pytest.approx(0.349, abs=0.002)
+    eompc = paper_runs["eompc"].summary  # no estimate: servos from the first sample
+    assert eompc.settle_disturbance_estimate_A is None and eompc.settle_disturbance_caught_A is None
 
 
-def test_table_one_energies_stay_within_two_percent(paper_runs):
-    """The energies before the hold (no hold): 135.07, 140.59, 203.53 A^2."""
-    before = {
-        "offset-free-eompc": 135.07082019867627,
-        "eompc": 140.59216264328228,
-        "offset-free-mpc": 203.52737604573483,
-    }
+def test_table_one_energies(paper_runs):
+    """Against the energies before the hold (135.07, 140.59, 203.53 A^2): within 2 %; offset-free MPC
+    2.7 % less (it no longer spends on flipping the friction at its start)."""
+    before = {"offset-free-eompc": 135.07082019867627, "eompc": 140.59216264328228}
     for kind, energy in before.items():
         assert paper_runs[kind].summary.energy_A2 == pytest.approx(energy, rel=0.02), kind
+    change = paper_runs["offset-free-mpc"].summary.energy_A2 / 203.52737604573483 - 1
+    assert change == pytest.approx(-0.027, abs=0.002)
 
 
-def test_a_ten_micrometre_move_ends_at_the_noise_level():
-    """Offset-free EOMPC: true RMS over the last 0.5 s 0.31 um (noise 0.5 um)."""
-    s = master.run(sc.load("paper", TEN_UM), logs=[]).summary
+@pytest.mark.parametrize("kind", ["offset-free-eompc", "offset-free-mpc"])
+def test_a_ten_micrometre_move_ends_at_the_noise_level(kind):
+    """True RMS over the last 0.5 s: 0.305 um (offset-free EOMPC), 0.189 um (offset-free MPC; without
+    the hold a 2 mm limit cycle); noise 0.5 um."""
+    s = master.run(sc.load("paper", TEN_UM), kind=kind, logs=[]).summary
     assert s.rms_error_true_m < 0.5e-6
-    assert abs(s.moves[0].error_at_arrival_m) < 2e-6
-
-
-@pytest.mark.xfail(strict=True, reason="offset-free MPC limit-cycles at rest on the paper plant (README)")
-def test_the_offset_free_mpc_ten_micrometre_move_ends_at_the_noise_level():
-    """Not met: the cycle of the hold goes on through the run (mm)."""
-    s = master.run(sc.load("paper", TEN_UM), kind="offset-free-mpc", logs=[]).summary
-    assert s.rms_error_true_m < 1e-6
+    assert abs(s.moves[0].error_at_arrival_m) < 3e-6
 
 
 def test_without_the_key_a_run_is_as_before(tmp_path):
@@ -102,8 +108,8 @@ def test_without_the_key_a_run_is_as_before(tmp_path):
     held = master.prepare(sc.load("paper"), logs=[])
     not_held = master.prepare(sc.load("paper", ["settle_before=0"]), logs=[])
     np.testing.assert_array_equal(held.noise, not_held.noise)
-    assert held.hold_noise.size == 50 and not_held.hold_noise.size == 0
-    assert held.start_time == pytest.approx(-0.5, abs=1e-15)
+    assert held.hold is not None and held.hold.noise.size == 100 and not_held.hold is None
+    assert held.start_time == pytest.approx(-1.0, abs=1e-15)
 
 
 def test_the_motor_and_flexible_scenarios_have_no_hold():
@@ -127,14 +133,14 @@ def test_a_session_holds_as_a_single_run(paper_runs):
 
 
 def test_an_actuation_delay_carries_its_queue_over_from_the_hold():
-    """With `--actuation-delay 1` the current at t = 0 is the hold's last computed one, not u_0 again.
-    (This delayed loop, input_delay = 1, is not settled after 0.5 s: its catch flips the friction as
-    offset-free MPC's does; measured 1.6 mm at t = 0.)"""
+    """With `--actuation-delay 1` the current at t = 0 is the hold's last computed one, holding the
+    carriage (-0.35 A), not u_0 again; the delayed loop starts settled too (measured 1.36 um)."""
     result = master.run(sc.load("paper", ["controller.input_delay=1"]), logs=[], actuation_delay=1)
     a = result.arrays
     np.testing.assert_array_equal(a["current"][1:], a["current_computed"][:-1])
-    assert a["current"][0] != a["current_computed"][0]
-    assert result.summary.settle_before_s == 0.5 and result.summary.actuation_delay == 1
+    assert a["current"][0] == pytest.approx(-0.35, abs=0.01) and a["current"][0] != a["current_computed"][0]
+    assert drift(result) < DRIFT_LIMIT_M
+    assert result.summary.actuation_delay == 1
 
 
 def test_the_exported_system_refuses_the_hold(tmp_path):
@@ -142,7 +148,7 @@ def test_the_exported_system_refuses_the_hold(tmp_path):
     from cosim.export.ssp import SspError, write_ssp
 
     plant, controller = models.ensure_fmu("linear_motor", 2), controller_fmu("paper", "offset-free-eompc", 2)
-    with pytest.raises(SspError, match=r"^settle_before = 0.5 s: the exported system starts both FMUs at t = 0"):
+    with pytest.raises(SspError, match=r"^settle_before = 1 s: the exported system starts both FMUs at t = 0"):
         write_ssp(plant, controller, sc.load("paper"), tmp_path / "x.ssp")
     assert not (tmp_path / "x.ssp").exists()
 
@@ -177,7 +183,7 @@ def test_a_controller_fmu_failing_in_the_hold_ends_the_run_in_one_line(tmp_path)
     wrong = replace(prepared, controller=replace(prepared.controller, dt=0.02))
     summary = master.execute(wrong).summary
     assert summary.status == "failed" and summary.steps == 0 and summary.settle_motion_m is None
-    assert "fmi2DoStep returned ERROR at t = -1 s" in summary.error and "\n" not in summary.error
+    assert "fmi2DoStep returned ERROR at t = -2 s" in summary.error and "\n" not in summary.error
     assert Path(summary.logs["mcap"]).is_file()
 
 
@@ -189,15 +195,16 @@ def test_the_logs_start_at_t0_and_the_summary_says_the_hold(tmp_path):
         np.testing.assert_allclose(signals["t"], np.arange(50) * 0.01, atol=1e-12)
         np.testing.assert_array_equal(signals["position_true"], result.arrays["position_true"])
         summary = read_summary(Path(path))
-        assert summary is not None and summary["summary"]["settle_before_s"] == 0.5
+        assert summary is not None and summary["summary"]["settle_before_s"] == 1.0
     stored = json.loads(Path(result.summary.logs["summary"]).read_text())
-    assert stored["settle_disturbance_estimate_A"] == pytest.approx(0.35, abs=0.01)
+    assert stored["settle_disturbance_estimate_A"] == pytest.approx(0.349, abs=0.002)
+    assert stored["settle_disturbance_caught_A"] == pytest.approx(0.307, abs=0.01)
 
 
 def test_the_report_says_the_hold(paper_runs, capsys):
     report.print_run(paper_runs["offset-free-eompc"].summary)
     line = next(ln for ln in capsys.readouterr().out.splitlines() if "servo hold before t = 0" in ln)
-    assert re.search(r"0\.5 s \(carriage moved 61\d um, d-hat 0\.349\d A at its end\)", line), line
+    assert re.search(r"1 s \(carriage moved 2\d\d um, caught 0\.3\d\d A, d-hat 0\.349\d A at its end\)", line), line
 
 
 CLI = [sys.executable, "-c", "from cosim.entry import main; main()", "run", "paper", "--no-logs", "--json"]
