@@ -76,9 +76,11 @@ class Model:
 
     @staticmethod
     def of(spec: ControllerSpec) -> Model:
+        from controller.model import as_matrix  # read as the controller reads them (checked at load)
+
         m, s = spec.model.lti(), spec.settings
-        bd = m.B if s.bd is None else np.atleast_2d(np.array(s.bd, dtype=float))
-        cd = np.zeros((m.p, bd.shape[1])) if s.cd is None else np.atleast_2d(np.array(s.cd, dtype=float))
+        bd = as_matrix("bd", m.B if s.bd is None else s.bd, (m.n, None))
+        cd = as_matrix("cd", np.zeros((m.p, bd.shape[1])) if s.cd is None else s.cd, (m.p, bd.shape[1]))
         return Model(m.A, m.B, m.C, bd, cd, int(s.input_delay))
 
     def first_sample(self, moved: float) -> np.ndarray:
