@@ -155,8 +155,12 @@ def _write_system(
     if any(item.split("=", 1)[0].endswith("input_delay") for item in sets):
         s = plant_choice.mapped(load_scenario(scenario, sets, model_file, fmu))
     else:
-        s = plant_choice.mapped(load_scenario(scenario, (*sets, "controller.input_delay=1"), model_file, fmu))
-        click.echo("SSP system: its controller is exported with controller.input_delay = 1 (a parallel master)")
+        delayed = (*sets, "controller.input_delay=1", "controller.adaptation=false")
+        s = plant_choice.mapped(load_scenario(scenario, delayed, model_file, fmu))
+        click.echo(
+            "SSP system: its controller is exported with controller.input_delay = 1 (a parallel master) "
+            "and controller.adaptation = false (not modelled with a delay)"
+        )
     if s.settle_before and not any(item.split("=", 1)[0] == "settle_before" for item in sets):
         s = replace(s, settle_before=0.0)  # write_ssp refuses a hold that --set asks for
         click.echo("SSP system: without the servo hold before t = 0 (settle_before = 0: both FMUs start at t = 0)")
