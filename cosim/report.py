@@ -89,7 +89,7 @@ def _hold(s: RunSummary) -> str:
     """The servo hold before t = 0: its length, how far it moved the carriage, the disturbance caught in
     its first sample and the estimate at its end."""
     if s.settle_motion_m is None:
-        return f"{s.settle_before_s:g} s (not completed)"
+        return f"{s.settle_before_s:g} s (no figures: the run stopped)"
     parts = [f"carriage moved {_um(s.settle_motion_m)}"]
     if s.settle_disturbance_caught_A is not None:
         parts.append(f"caught {s.settle_disturbance_caught_A:.3f} A")
