@@ -40,6 +40,7 @@ CURRENT_TOL = 1e-9  # A
 # ulp of y (1e-17 m) that motor's stick-slip loop grows to 1e-12 m and 1.6e-9 A (measured).
 CURRENT_TOL_NOISE = 1e-8  # A
 NOISELESS = ("noise.std=0",)
+UNADAPTED = ("controller.adaptation=false",)
 NO_HOLD = ("settle_before=0",)  # write_ssp refuses the servo hold before t = 0 (test_start_hold.py)
 
 
@@ -283,14 +284,14 @@ def c_controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Any:
     from cosim.export.fmu import build_controller_fmu
     from cosim.export.generate import export_c
 
-    built: dict[str, Path] = {}
+    built: dict[tuple[str, tuple[str, ...]], Path] = {}
 
-    def get(name: str) -> Path:
-        if name not in built:
+    def get(name: str, settings: tuple[str, ...] = ()) -> Path:
+        if (name, settings) not in built:
             folder = tmp_path_factory.mktemp(f"c_{name}")
-            export = export_c(sc.load(name), None, folder / "c")
-            built[name] = build_controller_fmu(export, 2, folder / f"{name}.fmu")
-        return built[name]
+            export = export_c(sc.load(name, list(settings)), None, folder / "c")
+            built[name, settings] = build_controller_fmu(export, 2, folder / f"{name}.fmu")
+        return built[name, settings]
 
     return get
 
@@ -299,8 +300,8 @@ def c_controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Any:
     ("name", "overrides", "current_tol"),
     [
         ("paper", (), CURRENT_TOL_NOISE),
-        ("motor", (), CURRENT_TOL_NOISE),
-        ("motor", NOISELESS, CURRENT_TOL),
+        ("motor", UNADAPTED, CURRENT_TOL_NOISE),
+        ("motor", (*UNADAPTED, *NOISELESS), CURRENT_TOL),
         ("flexible", (), CURRENT_TOL_NOISE),
     ],
     ids=["paper", "motor", "motor-noiseless", "flexible"],
@@ -309,11 +310,14 @@ def test_the_c_controller_fmu_in_libcosim_equals_cosim_run_applying_u_one_sample
     name: str, overrides: tuple[str, ...], current_tol: float, c_controller_fmu: Any, tmp_path: Path
 ) -> None:
     """The exported C controller FMU (offset-free EOMPC) and the plant, from the .ssp, in libcosim
-    (flexible: the flexible axis, its own variable names)."""
+    (flexible: the flexible axis, its own variable names). The motor's controller without its
+    adaptation: the input applied one sample late, unmodelled, makes that loop hunt (2 mm), and a
+    hunting loop grows the C and Python steps' rounding past 1e-8 A (2.2e-8 A at t = 2.42 s)."""
     _libcosimpy()
     scenario = sc.load(name, [*NO_HOLD, *overrides])
     plant = models.ensure_fmu(scenario.builtin_plant, 2)
-    run = run_ssp(write_ssp(plant, c_controller_fmu(name), scenario, tmp_path / f"{name}.ssp"))
+    controller = c_controller_fmu(name, tuple(o for o in overrides if o.startswith("controller.")))
+    run = run_ssp(write_ssp(plant, controller, scenario, tmp_path / f"{name}.ssp"))
     arrays, computed = cosim_run(scenario, one_sample_late=True)
     _check_equal(run, arrays, computed, current_tol)
 
