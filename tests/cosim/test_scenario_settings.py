@@ -32,6 +32,8 @@ CONTROLLER = {
     "friction_coulomb": ("0.3", 0.3),
     "friction_hold_band": ("2e-6", 2e-6),
     "friction_rest_velocity": ("5e-4", 5e-4),
+    "friction_landing": ("true", True),
+    "friction_rest_decay": ("true", True),
     "input_delay": ("1", 1),
     "n_min_moving": ("2", 2),
     "adaptation": ("true", True),
