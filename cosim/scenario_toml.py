@@ -156,6 +156,8 @@ def _construct(cls: type[T], values: dict[str, Any], path: tuple[str, ...], src:
 
 
 def _convert(tp: Any, value: Any, path: tuple[str, ...], src: Source, *, optional: bool = False) -> Any:
+    if optional and isinstance(value, list) and not value and tp != _settings_module().ARRAY:
+        return None  # `[]` is None where None is the default (TOML has no null): `--set n_min_moving=[]`
     if typing.get_origin(tp) in (typing.Union, types.UnionType):
         options = [a for a in typing.get_args(tp) if a is not type(None)]
         return _convert(options[0], value, path, src)

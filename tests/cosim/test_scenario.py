@@ -186,3 +186,13 @@ def test_every_builtin_loads_and_its_model_file_resolves_inside_the_package():
     assert flexible.controller.model.file.endswith("cosim/scenarios/flexible_axis.model.toml")
     assert len(flexible.controller.model.A) == 4
     assert flexible.plant.variables.input == "motor_current"
+
+
+def test_an_empty_list_unsets_an_optional_setting_of_any_type():
+    """`[]` stands for None (TOML has no null) for an optional integer and an optional table too."""
+    kind = "controller.by_kind.offset-free-eompc."
+    unset = sc.load("motor", [kind + "n_min_moving=[]", kind + "estimator_moving=[]"])
+    tuned = unset.controller_for().settings
+    assert tuned.n_min_moving is None and tuned.estimator_moving is None
+    default = sc.load("motor").controller_for().settings
+    assert default.n_min_moving == 2 and default.estimator_moving is not None
