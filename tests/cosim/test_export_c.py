@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -22,6 +23,7 @@ from cosim import master
 from cosim import scenario as sc
 from cosim.export.binding import CStep
 from cosim.export.generate import CExport, ExportError, export_c
+from models.build import find_compiler
 
 CURRENT_TOL = 1e-9  # A
 KINDS = ("offset-free-eompc", "eompc")
@@ -276,3 +278,15 @@ def test_no_allocation_after_create(export_dir: Path, tmp_path: Path) -> None:
     assert at_create > 100 and after == 0
     assert statuses & 0b111111 == 0b111111  # optimal, time-optimal, clipped, target, infeasible, overshoot seen
     assert len(table) > 3000
+
+
+@pytest.mark.parametrize("name", ["paper", "motor", "flexible"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_step_compiles_without_a_warning(name: str, kind: str, export_dir: Path) -> None:
+    """-Wall -Wextra -Werror (and -pedantic) on eompc.c with this export's settings: a feature that
+    an export leaves off (friction, adaptation) leaves no unused code behind."""
+    export = exported(name, kind, export_dir)
+    command = [*find_compiler(), "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-c", "-o", os.devnull]
+    command += [f"-I{export.dir / d}" for d in export.include_dirs] + [str(export.dir / "eompc.c")]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr

@@ -286,6 +286,7 @@ static void adapt_reset(adaptation_state *a) {
     a->k_prev = 0;
 }
 
+#if EOMPC_ADAPTATION
 /* Filter the last sample's regressors through H and add the sample to the fit (_rls). */
 static void adapt_update(adaptation_state *a, double d_hat) {
     double plant[EOMPC_NX * AD_CH], est[NA * AD_CH], phi[AD_CH], Pp[3], k[3], psi[3], denom, err, z;
@@ -330,6 +331,7 @@ static double adapt_correct(const adaptation_state *a, double w, double v_hat) {
     const double h = clip(a->theta[1], -EOMPC_ADAPT_DAMPING_LIMIT, EOMPC_ADAPT_DAMPING_LIMIT);
     return (w - h * v_hat) / (1.0 + g);
 }
+#endif
 
 /* ------------------------------------------------------------------ friction.FrictionModel.disturbance */
 #if EOMPC_FRICTION
