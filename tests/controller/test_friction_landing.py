@@ -122,3 +122,20 @@ def test_the_c_step_lands_as_python_does(tmp_path):
             c = step.step(y[k : k + 1], y_ref[k : k + 1], int(k_star[k]))
             worst = max(worst, abs(float(c.u[0] - p.u[0])))
     assert py.friction.landing.landings >= 1 and worst <= 1e-9
+
+
+def test_the_c_step_with_the_landing_and_the_rest_decay_compiles_without_a_warning(tmp_path):
+    """-std=c99 -pedantic -Wall -Wextra -Werror, as every built-in export (test_export_c.py)."""
+    import os
+    import subprocess
+
+    from cosim import scenario as sc
+    from cosim.export.generate import export_c
+    from models.build import find_compiler
+
+    rest_decay = "controller.by_kind.offset-free-eompc.friction_rest_decay=true"
+    export = export_c(sc.load("motor", [ON, rest_decay]), None, tmp_path / "c")
+    command = [*find_compiler(), "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-c", "-o", os.devnull]
+    command += [f"-I{export.dir / d}" for d in export.include_dirs] + [str(export.dir / "eompc.c")]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
