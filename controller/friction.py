@@ -19,8 +19,8 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   0.7 Fc^, is compensated from rest too: the full Fc^ from rest is a kick of Fc^ - Fs past a lower
   breakaway level, a jump of 20-40 um in one sample, and that kick is what keeps the 0.21 A axis
   cycling (20.5-25.5 um RMS on noise seeds 1-10; with it at most 1.0 um, settled 0.11 s after the
-  arrival). A breakaway level above Fc^ then has to be reached by the estimate alone (0.36 A: 24 um
-  RMS against 8.6 um), so it is a setting.
+  arrival). A breakaway level above Fc^ then has to be reached by the estimate alone (0.36 A: 25 um
+  RMS against 8.7 um), so it is a setting.
 - **hold**: once no move is active (K* = 0), the estimated error is inside 2 ``hold_band`` and the
   estimated speed below ``rest_velocity``, the carriage is held by static friction. The input is then
   the least-norm current the band holds, u = clip(0, -d^ - Fc/2, -d^ + Fc/2) (0 unless the cogging

@@ -4,7 +4,7 @@ With a breakaway level Fs above the Coulomb level Fc and a zero-order hold at dt
 cannot move less than k (Fs - Fc) dt^2 / 2 (k = Kf/m): 12.5 um at Fs = 1.2 Fc, 31 um at 1.5 Fc on the
 `motor` axis. When the integrating disturbance estimate finally pushes it past Fs, it jumps that far
 in one sample while the estimator still believes it at rest (its velocity lags the jump), so the
-plan keeps pushing and the carriage sticks on the other side: a stick-slip limit cycle (8.9 um RMS at
+plan keeps pushing and the carriage sticks on the other side: a stick-slip limit cycle (8.7 um RMS at
 Fs = 0.36 A). The jump itself tells what the estimator does not know yet:
 
 - the carriage was at rest (its measurements stayed put) and moved ``delta`` in the sample under the
