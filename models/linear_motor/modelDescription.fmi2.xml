@@ -114,7 +114,7 @@
     </ScalarVariable>
     <!-- 17 -->
     <ScalarVariable name="internal_step" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Largest internal step; each communication step is split into equal steps no longer than this">
-      <Real unit="s" start="0.0001" min="1e-09" max="1"/>
+      <Real unit="s" start="0.001" min="1e-09" max="1"/>
     </ScalarVariable>
     <!-- 18 -->
     <ScalarVariable name="direction_hysteresis" valueReference="31" causality="parameter" variability="fixed" initial="exact" description="Paper model: distance the carriage must travel against the held direction before the direction flips (0: the sign of the velocity)">

@@ -63,7 +63,7 @@
     <Float64 name="cogging_period" valueReference="26" causality="parameter" variability="fixed" initial="exact" unit="m" start="0.03" min="1e-06" description="Cogging period (magnet pole pitch); the table is stretched to it"/>
     <Float64 name="initial_position" valueReference="27" causality="parameter" variability="fixed" initial="exact" unit="m" start="0" description="Position at the start, at rest"/>
     <Enumeration name="friction_model" valueReference="28" declaredType="FrictionModel" causality="parameter" variability="fixed" initial="exact" start="1" description="Friction and cogging model"/>
-    <Float64 name="internal_step" valueReference="29" causality="parameter" variability="fixed" initial="exact" unit="s" start="0.0001" min="1e-09" max="1" description="Largest internal step; each communication step is split into equal steps no longer than this"/>
+    <Float64 name="internal_step" valueReference="29" causality="parameter" variability="fixed" initial="exact" unit="s" start="0.001" min="1e-09" max="1" description="Largest internal step; each communication step is split into equal steps no longer than this"/>
     <Float64 name="direction_hysteresis" valueReference="31" causality="parameter" variability="fixed" initial="exact" unit="m" start="0.001" min="0" description="Paper model: distance the carriage must travel against the held direction before the direction flips (0: the sign of the velocity)"/>
   </ModelVariables>
 

@@ -45,10 +45,13 @@ static int motion(const MotorParameters *p, const MotorState *s, double u_eff) {
     return force > 0.0 ? 1 : (force < 0.0 ? -1 : 0);
 }
 
-/* Which regime acts from s on under u; updates s->dir on breakaway or reversal. */
-static Regime resolve(const MotorParameters *p, MotorState *s, double u) {
+/* Which regime acts from s on under u over the next h seconds (h = 0: at this instant); updates
+ * s->dir on breakaway or reversal. The cogging is taken at the predicted midpoint x + v h/2 (the
+ * midpoint rule: second order in h); at rest that is x itself, so holding and breakaway are decided
+ * on the cogging where the carriage is. */
+static Regime resolve(const MotorParameters *p, MotorState *s, double u, double h) {
     Regime r = {0.0, 0};
-    const double cog = motor_cogging(p, s->x);
+    const double cog = motor_cogging(p, s->x + 0.5 * h * s->v);
     switch (p->friction_model) {
     case FRICTION_PHYSICAL:
         if (s->v == 0.0) {
@@ -151,13 +154,13 @@ static void update_extreme(MotorState *s) {
     if (s->dir * (s->x - s->x_ext) > 0.0) s->x_ext = s->x;
 }
 
-/* Paper model: d = dir Fc + cog held over each sub-step; the step is split where the velocity crosses
+/* Paper model: d = dir Fc + cog (at the sub-step's predicted midpoint) held over each sub-step; the step is split where the velocity crosses
  * zero (a turning point: x_ext is reached there) and where the reverse travel reaches the hysteresis
  * (the flip: dir changes and d with it). Between splits x is monotone. */
 static MotorState advance_paper(const MotorParameters *p, MotorState s, double u, double h, double a, double k) {
     double left = h;
     for (int events = 0; left > 0.0; events++) {
-        const Regime r = resolve(p, &s, u); /* flips at once when the reverse travel is already reached */
+        const Regime r = resolve(p, &s, u, left); /* flips at once when the reverse travel is already reached */
         const double f = k * (u + r.d);
         if (events >= MAX_EVENTS) {
             flow(&s, a, f, left);
@@ -194,7 +197,7 @@ static MotorState advance_paper(const MotorParameters *p, MotorState s, double u
 
 double motor_disturbance(const MotorParameters *p, const MotorState *s, double u, int *stuck) {
     MotorState probe = *s;
-    const Regime r = resolve(p, &probe, u);
+    const Regime r = resolve(p, &probe, u, 0.0);
     if (stuck) *stuck = r.held;
     return r.d;
 }
@@ -205,7 +208,7 @@ MotorState motor_advance(const MotorParameters *p, MotorState s, double u, doubl
     if (p->friction_model == FRICTION_PAPER) return advance_paper(p, s, u, h, a, k);
     double left = h;
     for (int events = 0; left > 0.0; events++) {
-        const Regime r = resolve(p, &s, u);
+        const Regime r = resolve(p, &s, u, left);
         if (r.held) {
             s.v = 0.0;
             return s;

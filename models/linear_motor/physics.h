@@ -39,8 +39,9 @@ double motor_cogging(const MotorParameters *p, double x);
 double motor_disturbance(const MotorParameters *p, const MotorState *s, double u, int *stuck);
 
 /* Advance the state by h seconds with the input u held constant (one internal step). The cogging is
- * held at its value at the start of the step; stick, slip and direction changes inside the step are
- * located exactly and the step is split there. */
+ * held at its value at the step's predicted midpoint x + v h/2 (second order in h); stick, slip and
+ * direction changes inside the step are located exactly and the step is split there (the cogging
+ * taken again at the midpoint of what is left). */
 MotorState motor_advance(const MotorParameters *p, MotorState s, double u, double h);
 
 #endif
