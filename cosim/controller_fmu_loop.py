@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controller.reference import Move, active_move
+from controller.reference import TIME_TOLERANCE, Move, active_move
+from cosim import cloop
 from cosim.actuation import ActuationDelay
 from cosim.controller_fmu import STATUS_TEXT, ControllerFmu
 from cosim.signals import Signals
@@ -36,21 +37,26 @@ class Requests:
 
 
 def requests(moves: Sequence[Move], steps: int, dt: float) -> Requests:
-    """`controller.reference_at`'s active move at every sample, as move requests."""
+    """`controller.reference_at`'s active move at every sample, as move requests. The active move
+    changes only at a sample where a move becomes active (request_time <= t + TIME_TOLERANCE for the
+    first time): it is looked up there, the samples up to the next such one have it too."""
     index = np.zeros(steps, dtype=np.int64)
     target = np.zeros(steps)
     motion = np.zeros(steps)
+    times = np.arange(steps) * dt  # k * dt, as the loop's t
+    seen = [times + TIME_TOLERANCE >= m.request_time for m in moves]
+    starts = sorted({int(np.argmax(s)) for s in seen if s.size and s[-1]})
     active: Move | None = None
-    number, current = 0, (0.0, 0.0)
-    for k in range(steps):
-        t = k * dt
+    number = 0
+    for k in starts:
+        t = float(times[k])
         latest = active_move(moves, t)
         if latest is not active and latest is not None:
             active, number = latest, number + 1
             k_star = max(0, int(round((latest.request_time + latest.motion_time - t) / dt)))
-            current = (float(np.asarray(latest.target, dtype=float).reshape(-1)[0]), k_star * dt)
-        index[k] = number
-        target[k], motion[k] = current
+            index[k:] = number
+            target[k:] = float(np.asarray(latest.target, dtype=float).reshape(-1)[0])
+            motion[k:] = k_star * dt
     return Requests(index, target, motion)
 
 
@@ -64,7 +70,8 @@ def loop(
     pacer: Pacer | None = None,
 ) -> None:
     """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant.
-    Lean: plain floats and lists, the arrays bound once (the per-sample cost is the plant's)."""
+    Without recorders and pacing the samples run in C (`cosim.cloop`: the same calls on the same
+    values); else here, lean: plain floats and lists, the arrays bound once."""
     info, a = ctrl.info, run.arrays
     dt, steps = info.dt, run.noise.size
     req = requests(run.moves, steps, dt)
@@ -72,6 +79,10 @@ def loop(
     first = plant.read()
     y0 = first.position + noise[0]
     ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
+    lib = cloop.library() if not recorders and pacer is None and cloop.wanted(run) else None
+    if lib is not None:
+        cloop.loop(lib, run, plant, ctrl, req, first, progress, stop)
+        return
     step = ctrl.stepper(dt)
     reals, ints = ctrl.reals, ctrl.ints
     no_estimate = info.nd == 0

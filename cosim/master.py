@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 import controller as ctl
+from cosim import cloop, controller_fmu_loop, interrupts
 from cosim import controller_fmu as ctrl_fmu
-from cosim import controller_fmu_loop, interrupts
 from cosim import fmu as fmu_mod
 from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
@@ -287,6 +287,8 @@ def execute(run: Prepared, progress: Progress | None = None, session: Session | 
     with plant_context as plant:
         if isinstance(run.controller, ctrl_fmu.ControllerInfo):
             with ctrl_fmu.ControllerFmu(run.controller) as controller:
+                if cloop.wanted(run):
+                    cloop.library()  # the C loop compiled or loaded before the loop's clock starts
                 return _execute(run, plant, progress, controller)
         return _execute(run, plant, progress)
 
