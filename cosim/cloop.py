@@ -111,6 +111,8 @@ _PLANT_CALLS = {1: 0, 2: 1, 3: 2}
 _PLANT_NONFINITE, _PLANT_TERMINATE = 4, 5
 _CTRL_CALLS = {6: 0, 7: 1, 8: 4, 9: 2, 10: 3}
 
+calls = 0
+"""Runs through the C loop in this process (tests and benchmarks check which loop ran)."""
 _loaded: list[ctypes.CDLL | None] = []  # library()'s answer, once a process
 
 
@@ -232,6 +234,8 @@ def loop(
 ) -> None:
     """The run's samples through the C loop `lib` (`library()`): the controller FMU started already
     (`ControllerFmu.start`) on the plant's outputs `first`, read before."""
+    global calls
+    calls += 1
     steps = run.noise.size
     state = _Run(run, plant, ctrl, req, first.position + float(run.noise[0]))
     s = state.struct
