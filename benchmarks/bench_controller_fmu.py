@@ -1,28 +1,33 @@
-"""Real-time factor of `cosim run --controller-fmu` against the Python controller's loop, no logs.
+"""Real-time factor of `cosim run --controller-fmu` (the C loop and the Python loop) against the Python
+controller's loop, no logs.
 
     python benchmarks/bench_controller_fmu.py                 # paper, offset-free EOMPC, 5 repeats
     python benchmarks/bench_controller_fmu.py motor --repeats 9 --duration 25
-    python benchmarks/bench_controller_fmu.py --set plant.parameters.internal_step=0.01   # a cheap plant
+    python benchmarks/bench_controller_fmu.py --set plant.parameters.internal_step=1e-4   # the former plant default
 
 Exports the scenario's controller and builds its FMI 2.0 and 3.0 FMUs (timed), then runs the same
-scenario, interleaved, with the Python controller and with each controller FMU: the real-time factor
-is simulated seconds per wall second of the stepping loop, as the run summary reports it (median,
-min, max over the repeats). Then where the time of one sample goes with the controller FMU: the
-plant FMU's calls (read, set the current, doStep) replayed alone with the run's currents, the
-controller FMU's calls (the summary's controller time), and the rest of the loop. The aim of the
-issue is a real-time factor >= 2000 (5 us a sample at dt = 0.01 s).
+scenario, interleaved, with the Python controller and with each controller FMU through the C loop
+(`cosim.cloop`, what `cosim run --controller-fmu FILE --no-logs` runs) and through the Python loop
+(COSIM_LOOP=python, what runs with logs): the real-time factor is simulated seconds per wall second
+of the stepping loop, as the run summary reports it (median, min, max over the repeats). Then where
+the time of one sample goes: the plant FMU's calls (read, set the current, doStep) replayed alone
+from Python with the run's currents, the controller FMU's calls (the summary's controller time, timed
+in C by the C loop), and the rest. The aim of the issue is a real-time factor >= 2000 (5 us a sample
+at dt = 0.01 s). The machine's load (`os.getloadavg`) is printed with the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
+from cosim import cloop, master, scenario
 from cosim import fmu as fmu_mod
-from cosim import master, scenario
 from cosim.export.fmu import build_controller_fmu
 from cosim.export.generate import export_c
 
@@ -41,7 +46,7 @@ def build(s: scenario.Scenario, kind: str, out: Path) -> dict[int, Path]:
 
 def report(label: str, values: list[float]) -> None:
     print(
-        f"{label:28s} real-time factor median {statistics.median(values):7.0f}  min {min(values):7.0f}"
+        f"{label:33s} real-time factor median {statistics.median(values):7.0f}  min {min(values):7.0f}"
         f"  max {max(values):7.0f}  (n = {len(values)})"
     )
 
@@ -72,27 +77,46 @@ def main() -> None:
     s = scenario.load(args.scenario, [f"duration={args.duration}", *args.sets])
     with tempfile.TemporaryDirectory(prefix="bench-controller-fmu-") as work:
         fmus = build(s, args.controller, Path(work))
-        python: list[float] = []
-        exported: dict[int, list[float]] = {2: [], 3: []}
-        last = None
-        for _ in range(args.repeats):
-            python.append(master.run(s, kind=args.controller, logs=[]).summary.real_time_factor)
-            for version, path in fmus.items():
-                last = master.run(s, controller_fmu=path, logs=[])
-                exported[version].append(last.summary.real_time_factor)
-        print(f"{args.scenario} / {args.controller}, {s.duration:g} s simulated a run, no logs:")
-        report("Python controller", python)
-        for version, values in exported.items():
-            report(f"controller FMU (FMI {version}.0)", values)
-        assert last is not None
-        per_sample = statistics.median(1.0 / f for f in exported[3]) * s.controller.model.dt
-        plant = statistics.median(plant_alone(s, last) for _ in range(args.repeats))
-        controller = last.summary.controller_time_s.median
-        print(f"one sample with the controller FMU (FMI 3.0, median run): {per_sample * 1e6:.1f} us")
-        print(f"  plant FMU alone (read, set the current, doStep; same trajectory): {plant * 1e6:.2f} us")
-        print(f"  controller FMU (set, doStep, get), median: {controller * 1e6:.2f} us")
-        print(f"  rest of the loop (arrays, timing): {(per_sample - plant - controller) * 1e6:.2f} us")
-        print(f"  real-time factor of the plant FMU alone: {s.controller.model.dt / plant:.0f} (the aim: 2000)")
+        figures = measure(s, args.controller, fmus, args.repeats)
+        load = " / ".join(f"{x:.2f}" for x in os.getloadavg())
+        print(f"{args.scenario} / {args.controller}, {s.duration:g} s simulated a run, no logs (load {load}):")
+        for label, values in figures.items():
+            if label != "last":
+                report(label, values)
+        breakdown(s, figures, args.repeats)
+
+
+def measure(s: scenario.Scenario, kind: str, fmus: dict[int, Path], repeats: int) -> dict[str, Any]:
+    """Real-time factors by loop, interleaved over the repeats; "last": the last C-loop run (FMI 3.0)."""
+    figures: dict[str, Any] = {"Python controller": []}
+    for version in fmus:
+        figures[f"controller FMU {version}.0, C loop"] = []
+        figures[f"controller FMU {version}.0, Python loop"] = []
+    for _ in range(repeats):
+        figures["Python controller"].append(master.run(s, kind=kind, logs=[]).summary.real_time_factor)
+        for version, path in fmus.items():
+            for loop, label in (("c", "C loop"), ("python", "Python loop")):
+                os.environ["COSIM_LOOP"] = loop
+                calls = cloop.calls
+                result = master.run(s, controller_fmu=path, logs=[])
+                assert (cloop.calls > calls) == (loop == "c"), f"COSIM_LOOP={loop}: the wrong loop ran"
+                figures[f"controller FMU {version}.0, {label}"].append(result.summary.real_time_factor)
+                if loop == "c":
+                    figures["last"] = result
+    os.environ.pop("COSIM_LOOP", None)
+    return figures
+
+
+def breakdown(s: scenario.Scenario, figures: dict[str, Any], repeats: int) -> None:
+    last: master.RunResult = figures["last"]
+    dt = s.controller.model.dt
+    per_sample = statistics.median(1.0 / f for f in figures["controller FMU 3.0, C loop"]) * dt
+    plant = statistics.median(plant_alone(s, last) for _ in range(repeats))
+    controller = last.summary.controller_time_s.median
+    print(f"one sample in the C loop (FMI 3.0, median run): {per_sample * 1e6:.2f} us")
+    print(f"  controller FMU (set, doStep, get; timed in C), median: {controller * 1e6:.2f} us")
+    print(f"  the rest (plant FMU calls, the loop, the run's set-up): {(per_sample - controller) * 1e6:.2f} us")
+    print(f"plant FMU alone, driven from Python (read, set the current, doStep): {plant * 1e6:.2f} us a sample")
 
 
 if __name__ == "__main__":
