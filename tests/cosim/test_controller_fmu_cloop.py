@@ -27,14 +27,22 @@ from models import build
 
 TIMING = ("controller_time_s", "real_time_factor", "wall_time_s")  # the summary's fields that are times
 ERROR_MASS = 4.323  # the plant copy below fails its step from CRASH_TIME with this mass
-_ERRORING_STEP = f"""
+NAN_MASS = 4.324  # and gives a NaN position once the carriage has passed 0.1 m with this one
+_FAULTY_PLANT = f"""
+#include <math.h>
 #include "plant_instance.h"
 Status __real_instance_do_step(Instance *inst, const char *function, double current_time, double step);
+void __real_model_update_outputs(ModelData *m);
 /* Test only: the step from t = {CRASH_TIME} with mass = {ERROR_MASS} is asked with the step size -1,
  * which the real step refuses (FMI error status, a logger message): a plant failing mid-run. */
 Status __wrap_instance_do_step(Instance *inst, const char *function, double current_time, double step) {{
     if (inst->now.data.mass == {ERROR_MASS} && current_time >= {CRASH_TIME} - 1e-9) step = -1.0;
     return __real_instance_do_step(inst, function, current_time, step);
+}}
+/* with mass = {NAN_MASS} the position output is NaN beyond 0.1 m */
+void __wrap_model_update_outputs(ModelData *m) {{
+    __real_model_update_outputs(m);
+    if (m->mass == {NAN_MASS} && m->position > 0.1) m->position = NAN;
 }}
 """
 
@@ -133,13 +141,15 @@ def test_a_nan_measurement_mid_run_is_the_python_loops_one_line_error(monkeypatc
 
 
 @pytest.fixture(scope="module")
-def erroring_plant(tmp_path_factory) -> Path:
-    """A copy of the linear motor FMU (FMI 2.0) whose step from CRASH_TIME fails when mass = ERROR_MASS."""
-    folder = tmp_path_factory.mktemp("erroring-plant")
-    wrapper = folder / "erroring_step.c"
-    wrapper.write_text(_ERRORING_STEP)
+def faulty_plant(tmp_path_factory) -> Path:
+    """A copy of the linear motor FMU (FMI 2.0) whose step from CRASH_TIME fails when mass = ERROR_MASS
+    and whose position is NaN beyond 0.1 m when mass = NAN_MASS (the shipped sources and _FAULTY_PLANT)."""
+    folder = tmp_path_factory.mktemp("faulty-plant")
+    wrapper = folder / "faulty_plant.c"
+    wrapper.write_text(_FAULTY_PLANT)
     old = os.environ.get("CC")
-    os.environ["CC"] = shlex.join([*build.find_compiler(), "-Wl,--wrap=instance_do_step", str(wrapper)])
+    wraps = ["-Wl,--wrap=instance_do_step", "-Wl,--wrap=model_update_outputs"]
+    os.environ["CC"] = shlex.join([*build.find_compiler(), *wraps, str(wrapper)])
     try:
         return build.build_fmu("linear_motor", 2, folder / "fmus")
     finally:
@@ -149,15 +159,23 @@ def erroring_plant(tmp_path_factory) -> Path:
             os.environ["CC"] = old
 
 
-def test_a_plant_failing_mid_run_is_the_python_loops_one_line_error(monkeypatch, erroring_plant):
+def test_a_plant_failing_mid_run_is_the_python_loops_one_line_error(monkeypatch, faulty_plant):
     s = scenario("paper", (f"plant.parameters.mass={ERROR_MASS}", "duration=5"))
     path = controller_fmu("paper", "offset-free-eompc", 3)
-    prepared = master.prepare(s, controller_fmu=path, fmu=erroring_plant, logs=[])
+    prepared = master.prepare(s, controller_fmu=path, fmu=faulty_plant, logs=[])
     python, c = failed_both(monkeypatch, prepared)
     assert c.status == "failed" and c.steps == python.steps == round(CRASH_TIME / 0.01) + 1
     assert c.error == python.error and "\n" not in c.error
     assert c.error.startswith(f"fmi2DoStep returned ERROR at t = {CRASH_TIME:g} s: ")
     assert "communicationStepSize = -1 must be a finite number > 0" in c.error
+
+
+def test_a_nan_position_of_the_plant_is_the_python_loops_one_line_error(monkeypatch, faulty_plant):
+    s = scenario("paper", (f"plant.parameters.mass={NAN_MASS}",))
+    prepared = master.prepare(s, controller_fmu=controller_fmu("paper", "eompc", 2), fmu=faulty_plant, logs=[])
+    python, c = failed_both(monkeypatch, prepared)
+    assert c.status == "failed" and c.steps == python.steps > 10
+    assert c.error == python.error == f"linear_motor.fmu: output 'position' is nan at t = {c.steps * 0.01:g} s"
 
 
 @pytest.fixture
