@@ -32,6 +32,7 @@ from cosim.fmu_archive import binary_entry
 
 if TYPE_CHECKING:
     from cosim import fmu as fmu_mod
+    from cosim.actuation import ActuationDelay
     from cosim.controller_fmu import ControllerFmu
     from cosim.controller_fmu_loop import Requests
     from cosim.interrupts import StopRequest
@@ -88,6 +89,8 @@ class _Loop(ctypes.Structure):
         ("ctrl_int_vr", ctypes.c_void_p),
         ("no_estimate", ctypes.c_long),
         ("delay", ctypes.c_long),
+        ("history", ctypes.c_void_p),
+        ("n_history", ctypes.c_long),
         ("dt", ctypes.c_double),
         ("noise", ctypes.c_void_p),
         ("request_index", ctypes.c_void_p),
@@ -202,7 +205,12 @@ class _Run:
         s.noise, s.request_index, s.target, s.motion_time, s.position_ref = (_pointer(a) for a in self.inputs)
         for field, name in zip(_FIELDS, _ARRAYS, strict=True):
             setattr(s, field, _pointer(arrays[name]))
-        s.plant_time, s.request = plant.time, int(req.index[0])
+        s.plant_time, s.request = plant.time, int(ctrl._request[0])  # the request the FMU has
+
+    def in_flight(self, delay: ActuationDelay) -> None:
+        """The currents the actuation delay holds already (the hold's last ones; none without a hold)."""
+        self.history = np.array(list(delay._queue), dtype=np.float64)
+        self.struct.history, self.struct.n_history = _pointer(self.history), self.history.size
 
 
 def _plant_fmu(plant: fmu_mod.Plant) -> _Fmu:
@@ -222,24 +230,31 @@ def _controller_fmu(ctrl: ControllerFmu) -> _Fmu:
     return f
 
 
+Start = tuple["Requests", "fmu_mod.Outputs", float, "ActuationDelay"]
+"""Where the C loop starts: the move requests, the plant's outputs read before the first sample, the
+measured position the run starts from (y0: the reference before the first move) and the actuation
+delay as the hold before t = 0 left it (the currents in flight)."""
+
+
 def loop(
     lib: ctypes.CDLL,
     run: Prepared,
     plant: fmu_mod.Plant,
     ctrl: ControllerFmu,
-    req: Requests,
-    first: fmu_mod.Outputs,
+    start: Start,
     progress: Progress | None,
     stop: StopRequest,
 ) -> None:
-    """The run's samples through the C loop `lib` (`library()`): the controller FMU started already
-    (`ControllerFmu.start`) on the plant's outputs `first`, read before."""
+    """The run's samples through the C loop `lib` (`library()`), the controller FMU started already
+    (`ControllerFmu.start`, or the hold before t = 0)."""
     global calls
     calls += 1
     steps = run.noise.size
-    state = _Run(run, plant, ctrl, req, first.position + float(run.noise[0]))
+    req, first, y0, delay = start
+    state = _Run(run, plant, ctrl, req, y0)
     s = state.struct
     s.first_position, s.first_disturbance = first.position, first.disturbance
+    state.in_flight(delay)
     k, done = 0, ctypes.c_long()
     while k < steps:
         if stop.requested:

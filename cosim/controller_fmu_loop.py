@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controller.reference import TIME_TOLERANCE, Move, active_move
-from cosim import cloop
+from cosim import cloop, preroll
 from cosim.actuation import ActuationDelay
 from cosim.controller_fmu import STATUS_TEXT, ControllerFmu
 from cosim.signals import Signals
@@ -68,21 +68,28 @@ def loop(
     progress: Progress | None,
     stop: StopRequest,
     pacer: Pacer | None = None,
-) -> None:
-    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant.
+) -> preroll.Hold | None:
+    """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant;
+    after the hold before t = 0, when the run has one (its outcome returned; None: no hold).
     Without recorders and pacing the samples run in C (`cosim.cloop`: the same calls on the same
     values); else here, lean: plain floats and lists, the arrays bound once."""
     info, a = ctrl.info, run.arrays
     dt, steps = info.dt, run.noise.size
     req = requests(run.moves, steps, dt)
     noise = run.noise.tolist()
-    first = plant.read()
-    y0 = first.position + noise[0]
-    ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
+    hold, delay = None, ActuationDelay(run.actuation_delay)
+    if run.hold is not None:  # the FMU started before t = 0 and servoed at y0: its state carries over
+        hold = preroll.hold_controller_fmu(run.hold, ctrl, plant, delay, stop)
+        first = plant.read()
+        y0 = hold.start_position
+    else:
+        first = plant.read()
+        y0 = first.position + noise[0]
+        ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
     lib = cloop.library() if not recorders and pacer is None and cloop.wanted(run) else None
     if lib is not None:
-        cloop.loop(lib, run, plant, ctrl, req, first, progress, stop)
-        return
+        cloop.loop(lib, run, plant, ctrl, (req, first, y0, delay), progress, stop)
+        return hold
     step = ctrl.stepper(dt)
     reals, ints = ctrl.reals, ctrl.ints
     no_estimate = info.nd == 0
@@ -104,7 +111,7 @@ def loop(
         a["current"],
         a["current_computed"],
     )
-    delayed = ActuationDelay(run.actuation_delay) if run.actuation_delay else None
+    delayed = delay if run.actuation_delay else None
     every = max(1, steps // 100)
     clock = time.perf_counter
     for k in range(steps) if pacer is None else pacer.paced(steps):
@@ -135,6 +142,7 @@ def loop(
         plant.step(dt)
         if progress is not None and (k % every == 0 or k == steps - 1):
             progress(k + 1, steps)
+    return hold
 
 
 def _record(

@@ -11,6 +11,7 @@ import math
 import os
 import shlex
 import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -88,16 +89,19 @@ def test_the_c_loop_is_the_python_loop(monkeypatch, name, kind, version):
     assert c.summary.steps == 250 and c.summary.status == "ok"
 
 
-def test_the_c_loop_is_the_python_loop_with_the_current_at_its_bound_and_an_actuation_delay(monkeypatch):
-    s = scenario("paper", ("moves.0.motion_time=0.2",))  # time-optimal: |u| at 3 A
+@pytest.mark.parametrize("hold", [1.0, 0.0], ids=["hold", "no-hold"])
+def test_the_c_loop_is_the_python_loop_with_the_current_at_its_bound_and_an_actuation_delay(monkeypatch, hold):
+    """paper's 1 s hold before t = 0 leaves the delay's currents in flight; without it u_0 fills them."""
+    s = scenario("paper", ("moves.0.motion_time=0.2", f"settle_before={hold}"))  # time-optimal: |u| at 3 A
     path = controller_fmu("paper", "offset-free-eompc", 2)
     for delay in (0, 1, 3):
         python, c = run_both(monkeypatch, s, path, actuation_delay=delay)
         assert_same_runs(python, c)
         assert np.sum(np.abs(np.abs(c.arrays["current"]) - 3.0) < 1e-9) >= 20
-        if delay:
-            computed, applied = c.arrays["current_computed"], c.arrays["current"]
-            assert np.array_equal(applied[delay:], computed[:-delay]) and np.all(applied[:delay] == computed[0])
+        computed, applied = c.arrays["current_computed"], c.arrays["current"]
+        assert np.array_equal(applied[delay:], computed[: computed.size - delay])
+        if delay and not hold:
+            assert np.all(applied[:delay] == computed[0])
 
 
 def test_with_logs_or_pacing_the_python_loop_runs(tmp_path):
@@ -118,7 +122,8 @@ def failed_both(monkeypatch, prepared: master.Prepared) -> tuple[master.RunSumma
 
 
 def test_a_failing_controller_step_is_the_python_loops_one_line_error(monkeypatch):
-    prepared = master.prepare(scenario("paper"), controller_fmu=controller_fmu("paper", "eompc", 2), logs=[])
+    s = scenario("paper", ("settle_before=0",))  # no hold before t = 0: the first step is the loop's
+    prepared = master.prepare(s, controller_fmu=controller_fmu("paper", "eompc", 2), logs=[])
     wrong = dataclasses.replace(prepared, controller=dataclasses.replace(prepared.controller, dt=0.02))
     python, c = failed_both(monkeypatch, wrong)
     assert c.status == "failed" and c.steps == python.steps == 0
@@ -198,14 +203,16 @@ def test_a_crashing_plant_in_the_c_loop_is_named_with_the_simulated_time(cosim, 
     assert cosim.tmp_left() == []
 
 
-def _worker_busy(proc: psutil.Process, timeout: float = 60.0) -> None:
-    """Until the supervised child of `proc` (the run) has used 0.8 s of CPU: mid-run, in the loop
-    (opening the FMUs takes ~0.1 s, the million samples ~2 s)."""
+def _worker_busy(proc: subprocess.Popen[str], timeout: float = 60.0) -> None:
+    """Until the supervised child of `proc` (the run) has used 0.5 s of CPU: mid-run, in the loop
+    (opening the FMUs takes ~0.1 s)."""
     deadline = time.monotonic() + timeout
+    parent = psutil.Process(proc.pid)
     while time.monotonic() < deadline:
-        for child in proc.children():
+        assert proc.poll() is None, proc.communicate()
+        for child in parent.children():
             try:
-                if sum(child.cpu_times()[:2]) > 0.8:
+                if sum(child.cpu_times()[:2]) > 0.5:
                     return
             except psutil.NoSuchProcess:
                 pass
@@ -216,9 +223,10 @@ def _worker_busy(proc: psutil.Process, timeout: float = 60.0) -> None:
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_stop_signal_ends_a_run_in_the_c_loop_cleanly(cosim, signum):
     ctrl = controller_fmu("paper", "offset-free-eompc", 3)
-    # 10 000 s: a million samples, a few seconds of the C loop: signalled mid-run
-    proc = cosim.start("run", "paper", "--controller-fmu", str(ctrl), "--no-logs", "--set", "duration=10000")
-    _worker_busy(psutil.Process(proc.pid))
+    # a plant 1000 times as slow (1 us internal steps, ~0.7 ms a sample): 100 s take ~70 s, signalled mid-run
+    slow = ("--set", "plant.parameters.internal_step=1e-6", "--set", "duration=100")
+    proc = cosim.start("run", "paper", "--controller-fmu", str(ctrl), "--no-logs", *slow)
+    _worker_busy(proc)
     sent = time.monotonic()
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
@@ -228,5 +236,5 @@ def test_a_stop_signal_ends_a_run_in_the_c_loop_cleanly(cosim, signum):
     name = signal.Signals(signum).name
     assert error.startswith(f"interrupted by {name} at t = ") and error.endswith(" s"), error
     t_stop = float(error.removeprefix(f"interrupted by {name} at t = ").removesuffix(" s"))
-    assert 0.0 < t_stop < 10000.0
+    assert 0.0 < t_stop < 100.0
     assert cosim.tmp_left() == []

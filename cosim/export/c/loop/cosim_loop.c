@@ -70,7 +70,9 @@ typedef struct {
      * (current, d-hat, u_ref) and the integer outputs (N, K*, status, QPs, iterations) */
     const unsigned int *ctrl_in_vr, *ctrl_request_vr, *ctrl_real_vr, *ctrl_int_vr;
     long no_estimate; /* the controller has no disturbance estimate: d-hat is NaN */
-    long delay;       /* actuation delay [samples]: the plant gets the current computed that many samples earlier */
+    long delay;       /* actuation delay D [samples]: the plant gets the current computed that many samples earlier */
+    const double *history; /* the currents the delay holds at the start (the hold's last ones), oldest first */
+    long n_history;        /* how many: 0 to D */
     double dt;
     /* per sample, in: noise, move request (index, target, motion time), position reference */
     const double *noise;
@@ -170,11 +172,16 @@ static int measure(Loop *L, long k, double *position, double *disturbance) {
     return LOOP_OK;
 }
 
-/* The current the plant gets at sample k when the controller computed u_k: u_k, or with an actuation
- * delay of D samples u_(k-D), and u_0 before that (cosim/actuation.py). */
+/* The current the plant gets at sample k when the controller computed u_k, as cosim/actuation.py's
+ * queue gives it: of the currents in flight at the start (H of them) followed by u_0, u_1, ..., the one
+ * at max(0, H + k - D): u_k without a delay, u_(k-D) once the delay is full, the oldest before. */
 static double applied(const Loop *L, long k, double u_k) {
-    if (L->delay == 0 || k == 0) return u_k;
-    return L->computed[k >= L->delay ? k - L->delay : 0];
+    if (L->delay == 0) return u_k;
+    long i = L->n_history + k - L->delay;
+    if (i < 0) i = 0;
+    if (i < L->n_history) return L->history[i];
+    i -= L->n_history;
+    return i == k ? u_k : L->computed[i];
 }
 
 /* Samples k, k + 1, ... up to k_end (excluded) or until budget_s of wall time has passed; *next is
