@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cosim.fmu import PlantError
-from cosim.fmu_archive import binary_entry
 
 if TYPE_CHECKING:
     from cosim import fmu as fmu_mod
@@ -124,6 +123,16 @@ def wanted(run: Prepared) -> bool:
     return run.stem is None and run.realtime is None and os.environ.get("COSIM_LOOP", "c") != "python"
 
 
+def fits(run: Prepared, plant: fmu_mod.Plant) -> bool:
+    """Whether the C loop can take the run's arrays (float64, one value a sample, contiguous: what
+    the master allocates) and the plant's outputs (position, velocity, disturbance: three at most)."""
+    steps = run.noise.size
+    arrays = (run.arrays[name] for name in _ARRAYS)
+    return len(plant._out_vrs) <= _MAX_OUTPUTS and all(
+        a.dtype == np.float64 and a.flags.c_contiguous and a.size == steps for a in arrays
+    )
+
+
 def library() -> ctypes.CDLL | None:
     """The compiled C loop, loaded (compiled into the cache first when it is not there); None when it
     cannot be compiled (no compiler): the Python loop runs then. Once a process: the master calls
@@ -181,11 +190,7 @@ class _Run:
     """The struct the C loop reads and writes, and every buffer it points to (kept alive here)."""
 
     def __init__(self, run: Prepared, plant: fmu_mod.Plant, ctrl: ControllerFmu, req: Requests, y0: float) -> None:
-        arrays = run.arrays
-        for name in _ARRAYS:
-            array = arrays[name]
-            if array.dtype != np.float64 or not array.flags.c_contiguous or array.size != run.noise.size:
-                raise ValueError(f"the C loop needs float64 arrays of one value a sample: {name!r} is not")
+        arrays = run.arrays  # as `fits` checked them
         self.inputs = [
             np.ascontiguousarray(run.noise, dtype=np.float64),
             np.ascontiguousarray(req.index, dtype=np.int64),
@@ -214,7 +219,7 @@ class _Run:
 
 
 def _plant_fmu(plant: fmu_mod.Plant) -> _Fmu:
-    lib = ctypes.CDLL(os.path.join(plant._unzipdir, binary_entry(plant.md)))  # the loaded library again
+    lib = plant._fmu.dll  # fmpy's handle of the plant's library
     v = plant.fmi_version
     get, put, step = ("GetReal", "SetReal", "DoStep") if v == 2 else ("GetFloat64", "SetFloat64", "DoStep")
     f = _Fmu(instance=plant._fmu.component, fmi_version=v)

@@ -86,7 +86,8 @@ def loop(
         first = plant.read()
         y0 = first.position + noise[0]
         ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
-    lib = cloop.library() if not recorders and pacer is None and cloop.wanted(run) else None
+    c_loop = not recorders and pacer is None and cloop.wanted(run) and cloop.fits(run, plant)
+    lib = cloop.library() if c_loop else None
     if lib is not None:
         cloop.loop(lib, run, plant, ctrl, (req, first, y0, delay), progress, stop)
         return hold

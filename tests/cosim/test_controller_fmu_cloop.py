@@ -104,11 +104,15 @@ def test_the_c_loop_is_the_python_loop_with_the_current_at_its_bound_and_an_actu
             assert np.all(applied[:delay] == computed[0])
 
 
-def test_with_logs_or_pacing_the_python_loop_runs(tmp_path):
+def test_with_logs_pacing_or_arrays_it_cannot_take_the_python_loop_runs(tmp_path):
     path = controller_fmu("paper", "offset-free-eompc", 3)
     calls = cloop.calls
     master.run(scenario("paper", ("duration=0.5",)), controller_fmu=path, logs=["mcap"], out=tmp_path / "run")
     master.run(scenario("paper", ("duration=0.2",)), controller_fmu=path, logs=[], realtime=100.0)
+    prepared = master.prepare(scenario("paper", ("duration=0.5",)), controller_fmu=path, logs=[])
+    strided = {name: np.full(2 * a.size, np.nan)[::2] for name, a in prepared.arrays.items()}  # not for C
+    assert master.execute(dataclasses.replace(prepared, arrays=strided)).summary.status == "ok"
+    assert np.all(np.isfinite(strided["current"]))
     assert cloop.calls == calls
 
 

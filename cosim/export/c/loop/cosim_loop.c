@@ -160,7 +160,7 @@ static int measure(Loop *L, long k, double *position, double *disturbance) {
         *disturbance = L->first_disturbance;
         return LOOP_OK;
     }
-    double values[8];
+    double values[8]; /* the plant's outputs: cosim/cloop.py runs the C loop for 8 at most */
     const int status = get_reals(&L->plant, L->plant_out_vr, L->plant_n_out, values);
     if (status > 1) return fail(L, k, PLANT_GET, status);
     if (!isfinite(values[0])) {
