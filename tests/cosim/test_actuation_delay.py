@@ -15,7 +15,10 @@ from cosim.actuation import ActuationDelay
 
 # each scenario's offset-free EOMPC with the delay modelled; N_min one above the scenario's, for the
 # sample the first planned current spends in flight (the motor's N_min 3 then hunts: 69 um RMS)
-RMS_LIMIT = {"paper": 1.0e-6, "motor": 1.0e-6, "flexible": 2.0e-6}  # measured 0.43, 0.29, 1.497 um
+# measured 0.43, 1.00, 1.50 um; the motor's is where static friction stops the carriage, which moves
+# with the plant's numerics (0.29 um with the former cogging rule at 0.1 ms, 0.50 um converged at 1 us;
+# models/linear_motor/README.md): the 1.5 um is its bound
+RMS_LIMIT = {"paper": 1.0e-6, "motor": 1.5e-6, "flexible": 2.0e-6}
 DELAYED = {
     "paper": ["controller.input_delay=1"],
     "motor": [
