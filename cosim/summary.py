@@ -14,6 +14,8 @@ Definitions (also in the README):
   by construction, docs/conventions.md §5; that is not a longer motion.)
 - the servo hold before t = 0 (`settle_before`, `cosim.preroll`) counts in none of these; the summary
   gives its length, the disturbance estimate at its end and how far the carriage moved during it.
+  Only the real-time factor counts it: simulated seconds, the hold's included, per wall second of
+  the loop that stepped them.
 """
 
 from __future__ import annotations
@@ -158,7 +160,10 @@ def summarize(
         controller_time_s=Timing.of(a["controller_time_s"]),
         qps_per_step=float(np.mean(a["qps"])) if steps else math.nan,
         max_qps_per_step=int(np.max(a["qps"])) if steps else 0,
-        real_time_factor=sim / wall_time_s if wall_time_s > 0 else math.inf,
+        # the loop stepped the plant through the hold too: its seconds are simulated seconds of that wall time
+        real_time_factor=(sim + (inputs.settle_before if hold is not None else 0.0)) / wall_time_s
+        if wall_time_s > 0
+        else math.inf,
         wall_time_s=wall_time_s,
         deadline_misses=deadline_misses,
         status="ok" if error is None else "failed",

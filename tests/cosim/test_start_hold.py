@@ -227,3 +227,12 @@ def test_a_bad_hold_is_a_one_line_error_with_exit_code_2(value, message):
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0] == f"Error: scenario 'paper': {message}"
+
+
+def test_the_real_time_factor_counts_the_seconds_the_hold_simulated() -> None:
+    """The loop stepped the plant through the 1 s hold and the 2.5 s run: 3.5 simulated seconds of
+    its wall time (a run without the hold: its 2.5 s)."""
+    held = master.run(sc.load("paper"), logs=[]).summary
+    assert held.real_time_factor * held.wall_time_s == pytest.approx(3.5, rel=1e-12)
+    plain = master.run(sc.load("paper", ["settle_before=0"]), logs=[]).summary
+    assert plain.real_time_factor * plain.wall_time_s == pytest.approx(2.5, rel=1e-12)
