@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cosim.fmu import PlantError
+from cosim.signals import RUN_ARRAYS
 
 if TYPE_CHECKING:
     from cosim import fmu as fmu_mod
@@ -56,6 +57,7 @@ _ARRAYS = (
     "current",
     "current_computed",
 )  # in the order of the struct's out pointers
+assert sorted(_ARRAYS) == sorted(RUN_ARRAYS), "the C loop fills every array of a run, once"
 _FIELDS = (
     *("t", "ref", "measured", "true_position", "acting", "estimate"),
     *("horizon", "k_star", "qps", "took", "current", "computed"),

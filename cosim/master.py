@@ -31,26 +31,13 @@ from cosim.pacing import Pacer
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario, ScenarioError
 from cosim.session import Session as Session  # master.Session, as before
-from cosim.signals import RunInfo, Signals
+from cosim.signals import RUN_ARRAYS, RunInfo, Signals
 from cosim.summary import RunSummary, SummaryInputs, summarize
 
 Progress = Callable[[int, int], None]
 
 # Arrays the loop fills, one value per sample; the summary and the comparison plots read them.
-_ARRAYS = (
-    "t",
-    "position_ref",
-    "position_measured",
-    "position_true",
-    "current",
-    "current_computed",
-    "disturbance_acting",
-    "disturbance_estimate",
-    "horizon",
-    "k_star",
-    "qps",
-    "controller_time_s",
-)
+_ARRAYS = RUN_ARRAYS
 
 
 class RunFailed(FailureError):

@@ -66,3 +66,20 @@ class Signals:
 SCALAR_FIELDS: tuple[str, ...] = tuple(
     name for name in Signals.__dataclass_fields__ if name not in ("plan_position", "plan_current", "status")
 )
+
+
+RUN_ARRAYS = (
+    "t",
+    "position_ref",
+    "position_measured",
+    "position_true",
+    "current",
+    "current_computed",
+    "disturbance_acting",
+    "disturbance_estimate",
+    "horizon",
+    "k_star",
+    "qps",
+    "controller_time_s",
+)
+"""The per-sample arrays of a run (``RunResult.arrays``), by name: filled by the Python and the C loop."""
