@@ -115,7 +115,7 @@ def breakdown(s: scenario.Scenario, figures: dict[str, Any], repeats: int) -> No
     controller = last.summary.controller_time_s.median
     print(f"one sample in the C loop (FMI 3.0, median run): {per_sample * 1e6:.2f} us")
     print(f"  controller FMU (set, doStep, get; timed in C), median: {controller * 1e6:.2f} us")
-    print(f"  the rest (plant FMU calls, the loop, the run's set-up): {(per_sample - controller) * 1e6:.2f} us")
+    print(f"  the rest (plant FMU calls, the loop itself): {(per_sample - controller) * 1e6:.2f} us")
     print(f"plant FMU alone, driven from Python (read, set the current, doStep): {plant * 1e6:.2f} us a sample")
 
 

@@ -7,9 +7,11 @@ Python controller records the measured position, the set point and K* of every s
 - the exported C step (``cosim export``, compiled -O2 with benchmarks/c/bench_step.c) replays them
   `--c-repeat` times, each step timed with CLOCK_MONOTONIC inside the C driver;
 and prints median, p99 and max (microseconds) of both, with the largest current difference. The C
-driver runs at real-time priority (``chrt --fifo 50``) when it may, as on a drive; on a shared
-machine single steps are still preempted now and then (a 5-100 us max from run to run), so it also
-prints the largest per-sample minimum over the replays: the worst step's own cost.
+driver runs at real-time priority (``chrt --fifo 50``) when it may, as on a drive; on a virtual
+machine single steps are still interrupted now and then (a 5-130 us max from run to run), so it also
+prints the largest per-sample minimum over the replays (the worst step's own cost) and the machine's
+control: a 0.5 us busy wait after every step, timed the same way, which meets the same interruptions
+(its maximum is the machine's, not the step's).
 
     python benchmarks/bench_export.py [--scenario paper --scenario motor] [--repeat 3] [--c-repeat 40]
 """
@@ -62,7 +64,9 @@ def python_times(scenario: sc.Scenario, kind: str, rows: np.ndarray, repeat: int
 
 def c_times(
     scenario: sc.Scenario, kind: str, rows: np.ndarray, repeat: int, work: Path
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The C step's times [s] and currents [A] over `repeat` replays of `rows`, and the times [s] of
+    the machine's control after each step (bench_step.c)."""
     export = export_c(scenario, kind, work / f"{scenario.name}-{kind}")
     binary = work / f"bench-{scenario.name}-{kind}"
     command = [*find_compiler(), *CFLAGS, "-o", str(binary), str(DRIVER)]
@@ -79,7 +83,7 @@ def c_times(
     print(
         f"  C step memory: {export.memory_bytes / 1e6:.2f} MB at eompc_create, tables {export.table_bytes / 1e6:.2f} MB"
     )
-    return values[:, 0] * 1e-9, values[:, 1]
+    return values[:, 0] * 1e-9, values[:, 1], values[:, 2] * 1e-9
 
 
 def _realtime() -> list[str]:
@@ -107,13 +111,15 @@ def main() -> None:
                 rows = recorded(scenario, kind)
                 print(f"{name} / {kind}: {len(rows)} samples")
                 py_t, py_u = python_times(scenario, kind, rows, args.repeat)
-                c_t, c_u = c_times(scenario, kind, rows, args.c_repeat, Path(tmp))
+                c_t, c_u, control = c_times(scenario, kind, rows, args.c_repeat, Path(tmp))
                 print(stats(f"Python step (x{args.repeat})", py_t))
                 print(stats(f"C step (x{args.c_repeat})", c_t))
+                print(stats("machine control (0.5 us wait)", control))
                 own = c_t.reshape(args.c_repeat, len(rows)).min(axis=0)
                 print(f"  C step, worst sample's own cost (min over the replays): {own.max() * 1e6:.2f} us")
-                slow = int(np.count_nonzero(c_t > 50e-6))
-                print(f"  C steps over 50 us: {slow} of {c_t.size}; p99.9 {np.percentile(c_t, 99.9) * 1e6:.2f} us")
+                for label, t in (("C steps", c_t), ("controls", control)):
+                    slow = int(np.count_nonzero(t > 50e-6))
+                    print(f"  {label} over 50 us: {slow} of {t.size}; p99.9 {np.percentile(t, 99.9) * 1e6:.2f} us")
                 print(f"  C driver priority: {' '.join(_realtime()) or 'normal (chrt not permitted)'}")
                 du = np.abs(np.resize(py_u, c_u.size) - c_u).max()
                 print(f"  speed-up (median) {np.median(py_t) / np.median(c_t):.1f}x, max |u_C - u_Python| {du:.2e} A")

@@ -193,6 +193,7 @@ class _Run:
 
     def __init__(self, run: Prepared, plant: fmu_mod.Plant, ctrl: ControllerFmu, req: Requests, y0: float) -> None:
         arrays = run.arrays  # as `fits` checked them
+        self.steps = int(run.noise.size)
         self.inputs = [
             np.ascontiguousarray(run.noise, dtype=np.float64),
             np.ascontiguousarray(req.index, dtype=np.int64),
@@ -212,7 +213,6 @@ class _Run:
         s.noise, s.request_index, s.target, s.motion_time, s.position_ref = (_pointer(a) for a in self.inputs)
         for field, name in zip(_FIELDS, _ARRAYS, strict=True):
             setattr(s, field, _pointer(arrays[name]))
-        s.plant_time, s.request = plant.time, int(ctrl._request[0])  # the request the FMU has
 
     def in_flight(self, delay: ActuationDelay) -> None:
         """The currents the actuation delay holds already (the hold's last ones; none without a hold)."""
@@ -243,25 +243,31 @@ measured position the run starts from (y0: the reference before the first move) 
 delay as the hold before t = 0 left it (the currents in flight)."""
 
 
+def prepare(run: Prepared, plant: fmu_mod.Plant, ctrl: ControllerFmu, start: Start) -> _Run:
+    """What the C loop reads and writes for the run's samples, set up before the loop's clock starts
+    (building it is not stepping)."""
+    req, first, y0, delay = start
+    state = _Run(run, plant, ctrl, req, y0)
+    state.struct.first_position, state.struct.first_disturbance = first.position, first.disturbance
+    state.in_flight(delay)
+    return state
+
+
 def loop(
     lib: ctypes.CDLL,
-    run: Prepared,
+    state: _Run,
     plant: fmu_mod.Plant,
     ctrl: ControllerFmu,
-    start: Start,
     progress: Progress | None,
     stop: StopRequest,
 ) -> None:
-    """The run's samples through the C loop `lib` (`library()`), the controller FMU started already
-    (`ControllerFmu.start`, or the hold before t = 0)."""
+    """The run's samples through the C loop `lib` (`library()`) on `state` (`prepare`), the controller
+    FMU started already (`ControllerFmu.start`, or the hold before t = 0)."""
     global calls
     calls += 1
-    steps = run.noise.size
-    req, first, y0, delay = start
-    state = _Run(run, plant, ctrl, req, y0)
     s = state.struct
-    s.first_position, s.first_disturbance = first.position, first.disturbance
-    state.in_flight(delay)
+    steps = state.steps
+    s.plant_time, s.request = plant.time, int(ctrl._request[0])  # the request the FMU has
     k, done = 0, ctypes.c_long()
     while k < steps:
         if stop.requested:

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from cosim import fmu as fmu_mod
     from cosim.interrupts import StopRequest
     from cosim.master import Prepared, Progress
-    from cosim.pacing import Pacer
+    from cosim.pacing import LoopClock, Pacer
     from cosim.recorders import Recorder
 
 
@@ -67,12 +67,14 @@ def loop(
     recorders: Sequence[Recorder],
     progress: Progress | None,
     stop: StopRequest,
-    pacer: Pacer | None = None,
+    pacer: Pacer | None,
+    clock: LoopClock,
 ) -> preroll.Hold | None:
     """The master's loop with the controller FMU: measure, control (the FMU), record, step the plant;
     after the hold before t = 0, when the run has one (its outcome returned; None: no hold).
     Without recorders and pacing the samples run in C (`cosim.cloop`: the same calls on the same
-    values); else here, lean: plain floats and lists, the arrays bound once."""
+    values); else here, lean: plain floats and lists, the arrays bound once. `clock` starts at
+    sample 0's control (the FMU's start, or its first step after a hold)."""
     info, a = ctrl.info, run.arrays
     dt, steps = info.dt, run.noise.size
     req = requests(run.moves, steps, dt)
@@ -85,11 +87,14 @@ def loop(
     else:
         first = plant.read()
         y0 = first.position + noise[0]
-        ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
     c_loop = not recorders and pacer is None and cloop.wanted(run) and cloop.fits(run, plant)
     lib = cloop.library() if c_loop else None
-    if lib is not None:
-        cloop.loop(lib, run, plant, ctrl, (req, first, y0, delay), progress, stop)
+    state = cloop.prepare(run, plant, ctrl, (req, first, y0, delay)) if lib is not None else None
+    clock.start()
+    if run.hold is None:  # sample 0's control, computed in the FMU's initialization mode
+        ctrl.start(y0, float(req.target[0]), float(req.motion_time[0]), int(req.index[0]))
+    if lib is not None and state is not None:
+        cloop.loop(lib, state, plant, ctrl, progress, stop)
         return hold
     step = ctrl.stepper(dt)
     reals, ints = ctrl.reals, ctrl.ints
@@ -114,16 +119,16 @@ def loop(
     )
     delayed = delay if run.actuation_delay else None
     every = max(1, steps // 100)
-    clock = time.perf_counter
+    timer = time.perf_counter
     for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
         t = k * dt
         out = first if k == 0 else plant.read()
         y = out.position + noise[k]
-        tic = clock()
+        tic = timer()
         step(t, y, indices[k], targets[k], motions[k])
-        elapsed = clock() - tic
+        elapsed = timer() - tic
         u_k = reals[0]
         u = u_k if delayed is None else delayed(u_k)
         plant.set_input(u)

@@ -27,7 +27,7 @@ from cosim import fmu as fmu_mod
 from cosim.actuation import ActuationDelay
 from cosim.errors import FailureError
 from cosim.interrupts import StopRequest as _StopRequest
-from cosim.pacing import Pacer
+from cosim.pacing import LoopClock, Pacer
 from cosim.recorders import Recorder, RecorderError, open_recorders
 from cosim.scenario import Scenario, ScenarioError
 from cosim.session import Session as Session  # master.Session, as before
@@ -302,11 +302,11 @@ def _execute(
     error = None
     stop = _StopRequest()
     pacer = Pacer(run.controller.dt, run.realtime) if run.realtime else None
-    start = time.perf_counter()
+    clock = LoopClock()
     hold = None
     try:
         with interrupts.handled(stop.handler):
-            hold = _run_loop(run, plant, controller, recorders, progress, stop, pacer)
+            hold = _run_loop(run, plant, controller, recorders, progress, stop, pacer, clock)
     except KeyboardInterrupt as exc:
         stop.finalising = True
         stop.signum = stop.signum or interrupts.signum_of(exc)
@@ -321,7 +321,7 @@ def _execute(
     finally:
         stop.finalising = True  # from here on stop signals are noted only: the end of the logs is written whole
         with interrupts.handled(stop.handler):
-            wall = time.perf_counter() - start
+            wall = clock.elapsed()
             steps = run.noise.size if error is None else _samples_done(run.arrays)
             misses = None if pacer is None else pacer.misses
             summary = summarize(
@@ -384,13 +384,14 @@ def _run_loop(
     progress: Progress | None,
     stop: _StopRequest,
     pacer: Pacer | None,
+    clock: LoopClock,
 ) -> preroll.Hold | None:
     """The loop of the run's controller: the controller FMU's (`controller_fmu_loop.loop`) or the Python
-    one's; what the hold before t = 0 left (None: no hold)."""
+    one's; what the hold before t = 0 left (None: no hold). The loop starts `clock` at sample 0."""
     if controller_fmu is not None:
-        return controller_fmu_loop.loop(run, plant, controller_fmu, recorders, progress, stop, pacer)
+        return controller_fmu_loop.loop(run, plant, controller_fmu, recorders, progress, stop, pacer, clock)
     if isinstance(run.controller, ctl.Controller):
-        return _loop(run, run.controller, plant, recorders, progress, stop, pacer)
+        return _loop(run, run.controller, plant, recorders, progress, stop, pacer, clock)
     raise TypeError(f"the controller FMU {run.controller.path.name} was not opened")
 
 
@@ -401,7 +402,8 @@ def _loop(
     recorders: Sequence[Recorder],
     progress: Progress | None,
     stop: _StopRequest,
-    pacer: Pacer | None = None,
+    pacer: Pacer | None,
+    clock: LoopClock,
 ) -> preroll.Hold | None:
     moves, noise, a = run.moves, run.noise, run.arrays
     dt, steps = controller.dt, noise.size
@@ -417,7 +419,8 @@ def _loop(
         y0 = first.position + noise[0]
         controller.reset(y0)
     every = max(1, steps // 100)
-    clock = time.perf_counter
+    clock.start()
+    timer = time.perf_counter
     for k in range(steps) if pacer is None else pacer.paced(steps):
         if stop.requested:
             raise KeyboardInterrupt
@@ -425,9 +428,9 @@ def _loop(
         out = first if k == 0 else plant.read()
         y = out.position + noise[k]
         ref = ctl.reference_at(moves, t, dt, y0)
-        tic = clock()
+        tic = timer()
         step = controller.step(y, ref)
-        elapsed = clock() - tic
+        elapsed = timer() - tic
         computed = float(step.u[0])
         u = delayed(computed)
         plant.set_input(u)

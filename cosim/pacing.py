@@ -1,4 +1,5 @@
-"""Pacing of the stepping loop at real time (`cosim run --realtime [FACTOR]`).
+"""The stepping loop's wall clock (`LoopClock`: what the real-time factor divides by) and its pacing at
+real time (`cosim run --realtime [FACTOR]`).
 
 Sample k is released at a wall time and has `dt / factor` wall seconds for its work (measure,
 control, record, step); the loop then sleeps until the next release. A sample whose work ends after
@@ -17,6 +18,22 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
+
+
+class LoopClock:
+    """The wall time of a run's loop: from the start of sample 0 (`start`, which the loop calls once its
+    set-up is done: FMUs open, the first plant read, the servo hold before t = 0, the C loop's struct)
+    to `elapsed`. Without a `start` it runs from its creation (a loop that failed in its set-up)."""
+
+    def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
+        self._clock = clock
+        self._t0 = clock()
+
+    def start(self) -> None:
+        self._t0 = self._clock()
+
+    def elapsed(self) -> float:
+        return self._clock() - self._t0
 
 
 class Pacer:

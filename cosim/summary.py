@@ -13,9 +13,11 @@ Definitions (also in the README):
   t + N dt planned at such a sample. (The last N_min - 1 samples of every move plan past the arrival
   by construction, docs/conventions.md §5; that is not a longer motion.)
 - the servo hold before t = 0 (`settle_before`, `cosim.preroll`) counts in none of these; the summary
-  gives its length, the disturbance estimate at its end and how far the carriage moved during it.
-  Only the real-time factor counts it: simulated seconds, the hold's included, per wall second of
-  the loop that stepped them.
+  gives its length, the disturbance estimate at its end and how far the carriage moved during it;
+- real-time factor: the run's simulated seconds per wall second of its loop (`wall_time_s`, from the
+  start of sample 0 to the end of the last: `cosim.pacing.LoopClock`). The set-up before sample 0
+  (opening the FMUs, the servo hold, the C loop's struct) is in neither: the figure is the stepping
+  loop's rate, the same for a 2.5 s run and a 25 s one.
 """
 
 from __future__ import annotations
@@ -160,10 +162,7 @@ def summarize(
         controller_time_s=Timing.of(a["controller_time_s"]),
         qps_per_step=float(np.mean(a["qps"])) if steps else math.nan,
         max_qps_per_step=int(np.max(a["qps"])) if steps else 0,
-        # the loop stepped the plant through the hold too: its seconds are simulated seconds of that wall time
-        real_time_factor=(sim + (inputs.settle_before if hold is not None else 0.0)) / wall_time_s
-        if wall_time_s > 0
-        else math.inf,
+        real_time_factor=sim / wall_time_s if wall_time_s > 0 else math.inf,
         wall_time_s=wall_time_s,
         deadline_misses=deadline_misses,
         status="ok" if error is None else "failed",

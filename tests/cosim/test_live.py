@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from cosim import master, scenario
-from cosim.pacing import Pacer
+from cosim.pacing import LoopClock, Pacer
 from cosim.recorders import RecorderError, open_recorders, read_rrd
 from tests.cosim.test_viewer import CHROMIUM, chromium_page
 
@@ -79,6 +79,16 @@ def test_the_pacer_counts_the_samples_that_miss_their_deadline():
     assert Pacer(dt=0.01, factor=2.0).period == 0.005
     with pytest.raises(ValueError, match="positive"):
         Pacer(dt=0.01, factor=0.0)
+
+
+def test_the_loop_clock_runs_from_its_start_or_from_its_creation():
+    now = [10.0]
+    clock = LoopClock(clock=lambda: now[0])
+    now[0] = 12.5
+    assert clock.elapsed() == 2.5  # never started: a loop that failed in its set-up
+    clock.start()
+    now[0] = 13.0
+    assert clock.elapsed() == 0.5
 
 
 def test_a_paced_run_has_the_same_values_and_counts_its_misses():

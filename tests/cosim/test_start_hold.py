@@ -229,10 +229,31 @@ def test_a_bad_hold_is_a_one_line_error_with_exit_code_2(value, message):
     assert len(lines) == 1 and lines[0] == f"Error: scenario 'paper': {message}"
 
 
-def test_the_real_time_factor_counts_the_seconds_the_hold_simulated() -> None:
-    """The loop stepped the plant through the 1 s hold and the 2.5 s run: 3.5 simulated seconds of
-    its wall time (a run without the hold: its 2.5 s)."""
-    held = master.run(sc.load("paper"), logs=[]).summary
-    assert held.real_time_factor * held.wall_time_s == pytest.approx(3.5, rel=1e-12)
-    plain = master.run(sc.load("paper", ["settle_before=0"]), logs=[]).summary
-    assert plain.real_time_factor * plain.wall_time_s == pytest.approx(2.5, rel=1e-12)
+def test_the_real_time_factor_is_the_runs_seconds_per_second_of_its_loop(monkeypatch) -> None:
+    """The loop's clock starts at sample 0, after the 1 s hold: the real-time factor is the run's
+    2.5 simulated seconds per wall second of its loop, with a hold or without one, for the Python
+    controller and the controller FMU (the C loop)."""
+    from cosim import pacing, preroll
+
+    done: list[str] = []  # what had happened when the loop's clock started
+    for name in ("hold_controller", "hold_controller_fmu"):
+        original = getattr(preroll, name)
+
+        def held(*args, _original=original, **kwargs):
+            outcome = _original(*args, **kwargs)
+            done.append("hold")
+            return outcome
+
+        monkeypatch.setattr(preroll, name, held)
+    start = pacing.LoopClock.start
+    monkeypatch.setattr(pacing.LoopClock, "start", lambda self: (done.append("clock"), start(self))[1])
+    from cosim import cloop
+
+    fmu = controller_fmu("paper", "offset-free-eompc", 2)
+    for sets, controller in (([], None), (["settle_before=0"], None), ([], fmu)):
+        done.clear()
+        c_loops = cloop.calls
+        summary = master.run(sc.load("paper", sets), logs=[], controller_fmu=controller).summary
+        assert summary.real_time_factor * summary.wall_time_s == pytest.approx(2.5, rel=1e-12)
+        assert done == (["clock"] if sets else ["hold", "clock"]), (sets, controller)
+        assert cloop.calls == c_loops + (controller is not None)
