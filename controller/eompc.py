@@ -97,6 +97,12 @@ def smallest_feasible(feasible: Callable[[int], bool], lowest: int, highest: int
     return hi
 
 
+def moving_floor(n_min: int, n_min_moving: int | None, n: int, m: int) -> int:
+    """The shortest horizon while a move is active (K* > 0): ``n_min_moving`` raised to n/m (an input
+    delay adds states: "as short as the model allows"), or ``n_min`` when it is None."""
+    return n_min if n_min_moving is None else max(n_min_moving, -(-n // m))
+
+
 class EnergyOptimalPlanner:
     """Problems C and D (or A and B with ``nd = 0``) prepared for every N in [N_min, N_max]."""
 
@@ -116,8 +122,7 @@ class EnergyOptimalPlanner:
             raise SettingsError(
                 f"n_min: expected at least n/m = {n / m:g} samples (to reach rest from any state) but found {n_min}"
             )
-        # raised to n/m (an input delay adds states): "as short as the model allows"
-        n_min_moving = n_min if n_min_moving is None else max(n_min_moving, -(-n // m))
+        n_min_moving = moving_floor(n_min, n_min_moving, n, m)
         self.setup, self.n_min, self.n_max = setup, n_min, n_max
         self.n_min_moving = n_min_moving
         self.n_low = min(n_min, n_min_moving)

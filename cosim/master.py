@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import controller as ctl
+from controller.eompc import moving_floor
 from cosim import cloop, controller_fmu_loop, interrupts, preroll
 from cosim import controller_fmu as ctrl_fmu
 from cosim import fmu as fmu_mod
@@ -245,6 +246,7 @@ def prepare(
             fmu=str(path),
             dt=dt,
             n_min=settings.n_min,
+            n_min_moving=_moving_floor(scenario, kind),
             moves=moves,
             settle_band=scenario.summary.settle_band,
             rms_window=scenario.summary.rms_window,
@@ -260,6 +262,14 @@ def prepare(
         if held
         else None,
     )
+
+
+def _moving_floor(scenario: Scenario, kind: str) -> int | None:
+    """The EOMPC kinds' shortest horizon while a move is active (the planner's rule on the scenario's
+    model and settings: the Python controller and a controller FMU exported from it alike)."""
+    spec = scenario.controller_for(kind)
+    s, model = spec.settings, spec.model.lti()
+    return moving_floor(s.n_min, s.n_min_moving, model.n + s.input_delay * model.m, model.m)
 
 
 def _controller_of(

@@ -11,7 +11,8 @@ Definitions (also in the README):
   time achieved: the requested one, unless at some sample the horizon had to be longer than
   max(K*, N_min) (the request was too short: the move became time-optimal); then the latest arrival
   t + N dt planned at such a sample. (The last N_min - 1 samples of every move plan past the arrival
-  by construction, docs/conventions.md §5; that is not a longer motion.)
+  by construction, docs/conventions.md §5, and with `n_min_moving` its last n_min_moving - 1; that is
+  not a longer motion.)
 - the servo hold before t = 0 (`settle_before`, `cosim.preroll`) counts in none of these; the summary
   gives its length, the disturbance estimate at its end and how far the carriage moved during it;
 - real-time factor: the run's simulated seconds per wall second of its loop (`wall_time_s`, from the
@@ -122,6 +123,7 @@ class SummaryInputs:
     controller_fmu: str | None = None  # the controller FMU of `cosim run --controller-fmu`
     actuation_delay: int = 0  # `cosim run --actuation-delay`
     settle_before: float = 0.0  # the scenario's servo hold before t = 0 [s]
+    n_min_moving: int | None = None  # their N_min while a move is active (K* > 0); None: n_min
 
 
 def summarize(
@@ -201,7 +203,9 @@ def _move_summary(inputs: SummaryInputs, i: int, a: dict[str, np.ndarray], err_t
     planned, time_optimal = None, False
     if inputs.controller != "offset-free-mpc" and idx.size:  # the EOMPC controllers plan a motion time
         n, k_star = a["horizon"][idx], a["k_star"][idx]
-        extended = n > np.maximum(k_star, inputs.n_min)  # the requested time could not be met from here
+        moving = inputs.n_min if inputs.n_min_moving is None else inputs.n_min_moving
+        lowest = np.where(k_star > 0, moving, inputs.n_min)
+        extended = n > np.maximum(k_star, lowest)  # the requested time could not be met from here
         time_optimal = bool(extended.any())
         planned = move.motion_time
         if time_optimal:

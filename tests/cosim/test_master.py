@@ -44,6 +44,24 @@ def test_offset_free_eompc_arrives_on_time_at_the_noise_level(runs, name):
     assert move.settling_time_s <= 0.6 + (0.15 + 1e-9 if name == "paper" else 0.6)
 
 
+@pytest.mark.parametrize("delay", [0, 1])
+def test_plans_past_the_arrival_by_n_min_moving_are_not_a_longer_motion(delay: int) -> None:
+    """With n_min_moving = 5 > n_min = 3 the last 4 samples of the move plan past the arrival by
+    construction (with an actuation delay of 1 modelled and n_min_moving = 2 the planner raises it to
+    the model's 3 states): the move is not time-optimal. A request the plant cannot make still is."""
+    key = "controller.by_kind.offset-free-eompc."
+    floor = 5 if delay == 0 else 3
+    sets = [f"{key}n_min_moving={5 if delay == 0 else 2}", f"controller.input_delay={delay}", f"{key}adaptation=false"]
+    run = master.run(scenario.load("motor", sets), logs=[], actuation_delay=delay)
+    k, n = run.arrays["k_star"], run.arrays["horizon"]
+    last = (k > 0) & (k < floor)
+    assert np.all(n[last] == floor)  # planned past the arrival
+    move = run.summary.moves[0]
+    assert not move.time_optimal and move.planned_motion_time_s == pytest.approx(0.6, abs=1e-9)
+    short = master.run(scenario.load("motor", [*sets, "moves.0.motion_time=0.3"]), logs=[], actuation_delay=delay)
+    assert short.summary.moves[0].time_optimal and short.summary.moves[0].planned_motion_time_s > 0.4
+
+
 def test_offset_free_eompc_on_the_stick_slip_motor_for_any_noise_seed():
     """The accuracy on `motor` is a property of the tuning, not of one lucky noise sequence."""
     for seed in range(1, 11):
