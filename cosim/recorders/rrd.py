@@ -6,16 +6,25 @@ per entity. The SDK's costs are per chunk, which is why the series of a panel sh
 rather than one entity per series. The recording stream's file sink writes each batch soon after;
 the stream is flushed every `_FLUSH_EVERY_BATCHES` batches and on close. The run is written without
 the RRD footer, and close() writes the file again with it (`rrd_rewrite`).
+
+No call into the SDK may hold the run up: every flush has a timeout, and close() waits a bounded time
+for the end of the file. A stream whose flush times out or fails is given up: nothing more is sent to
+it, the run goes on, and close() raises a one-line `RecorderError` saying the Rerun log may be
+incomplete (the MCAP log and the summary are written as ever).
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import functools
 import json
 import os
 import sys
+import threading
+import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +34,7 @@ import rerun as rr
 from rerun.chunk import Chunk
 
 from cosim.jsonsafe import json_safe
-from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, BufferedRecorder
+from cosim.recorders.base import RRD_FLUSH_PERIOD_S, Batch, BufferedRecorder, RecorderError
 from cosim.recorders.rrd_layout import (
     APPLICATION_ID,
     FIELDS_OF_ENTITY,
@@ -93,6 +102,21 @@ _SCHEMA = pa.schema(
 # Batches between two blocking flushes of the stream. The file sink writes each batch soon after it
 # is sent anyway; flushing costs about a millisecond, so it is done every few seconds only.
 _FLUSH_EVERY_BATCHES = 10
+# Seconds a flush of the stream may wait for its file writer. A flush takes about a millisecond on a
+# working disk (what it waits for is at most those 10 batches, a few MB); a writer that has not done in
+# 5 s is stuck, and would stay so: rerun-sdk 0.41's flush() waits forever once its file writer stopped
+# on a failed write (a full disk) with a flush queued behind it, or on a pipe or share nobody drains.
+_FLUSH_TIMEOUT_S = 5.0
+# Seconds close() waits for the last flush and the end of the file (the stream's disconnect(), which has
+# no timeout in the SDK). Longer than a periodic flush: the last batches and the end of the file are
+# written at once, on what may be a slow disk; short enough that an interrupted run still exits soon.
+_CLOSE_TIMEOUT_S = 10.0
+# Seconds close() waits for the end of a stream already given up: a writer that stopped on an error
+# ends at once, a stuck one does not end anyway.
+_GIVEN_UP_WAIT_S = 0.5
+# Seconds the SDK's own handler at exit may take once a stream was given up: it disconnects every
+# recording without a bound, and would wait for the stuck one forever.
+_EXIT_TIMEOUT_S = 2.0
 
 
 _EMPTY_UNION_CHILDREN = tuple(pa.array([], type=_TENSOR_UNION.field(i).type) for i in range(_TENSOR_UNION.num_fields))
@@ -137,15 +161,39 @@ def _tensors(rows: np.ndarray) -> pa.ListArray:
 class RerunRecorder(BufferedRecorder):
     """Writes the run to a Rerun .rrd file on its own recording stream (never the global one)."""
 
-    def __init__(self, path: Path, info: RunInfo, *, flush_period_s: float = RRD_FLUSH_PERIOD_S) -> None:
+    def __init__(
+        self,
+        path: Path,
+        info: RunInfo,
+        *,
+        flush_period_s: float = RRD_FLUSH_PERIOD_S,
+        flush_timeout_s: float = _FLUSH_TIMEOUT_S,
+        close_timeout_s: float = _CLOSE_TIMEOUT_S,
+    ) -> None:
         super().__init__(path, info, flush_period_s)
+        self._flush_timeout_s = flush_timeout_s
+        self._close_timeout_s = close_timeout_s
+        self._given_up: str | None = None  # why nothing more is sent to the stream (None: everything is)
         self._last_status: str | None = None
         self._batches = 0
         self._recording_id = str(uuid.uuid4())
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=self._recording_id, send_properties=True)
+        self._open()
+        if self._given_up is None:
+            self._write_header()
+
+    def _open(self) -> None:
+        """The file sink, waited for at most the flush timeout: save() waits for the new sink's first
+        flush without a bound. Its errors (a file that cannot be created) are raised here."""
+        rec, path, blueprint = self._rec, self.path, default_blueprint()
         with _quiet_stderr():  # the SDK warns that a file without footer is slower to seek; close() writes one
-            self._rec.save(self.path, default_blueprint=default_blueprint(), write_footer=False)
-        self._write_header()
+            ended, raised = _within(
+                self._flush_timeout_s, lambda: rec.save(path, default_blueprint=blueprint, write_footer=False)
+            )
+        if raised is not None:
+            raise raised
+        if not ended:
+            self._given_up = f"opening it did not end within {self._flush_timeout_s:g} s"
 
     def _write_header(self) -> None:
         rec, info = self._rec, self.info
@@ -176,9 +224,20 @@ class RerunRecorder(BufferedRecorder):
                 b for b in chart.as_component_batches() if b.component_descriptor().component != "BarChart:values"
             ]
             rec.log(entity, batches, static=True)
-        rec.flush()
+        self._flush(0.0)
+
+    def _flush(self, t: float) -> None:
+        """Flush the stream, waiting at most the flush timeout. A timeout or a failure (the SDK raises
+        RuntimeError for both) gives the stream up: a further call could block for good."""
+        start = time.monotonic()
+        try:
+            self._rec.flush(timeout_sec=self._flush_timeout_s)
+        except RuntimeError as exc:
+            self._given_up = f"its flush at t = {t:g} s failed after {time.monotonic() - start:.1f} s: {exc}"
 
     def _write(self, batch: Batch) -> None:
+        if self._given_up is not None:
+            return
         self._batches += 1
         time = pa.array(batch.time_ns.astype("timedelta64[ns]"))
         columns = (
@@ -191,7 +250,7 @@ class RerunRecorder(BufferedRecorder):
         )
         self._write_status_changes(batch)
         if self._batches % _FLUSH_EVERY_BATCHES == 0:
-            self._rec.flush()
+            self._flush(float(batch.time_ns[-1]) * 1e-9)
 
     def _write_status_changes(self, batch: Batch) -> None:
         changed = []
@@ -207,6 +266,8 @@ class RerunRecorder(BufferedRecorder):
             )
 
     def _write_end(self, summary: dict[str, Any] | None, error: str | None) -> None:
+        if self._given_up is not None:
+            return
         document = {"summary": json_safe(summary), "error": error, "samples": self._samples}
         self._rec.log(
             "run/summary", rr.TextDocument(json.dumps(document, indent=2), media_type="text/plain"), static=True
@@ -217,18 +278,80 @@ class RerunRecorder(BufferedRecorder):
             self._rec.log("run/events", rr.TextLog(f"run failed: {error}", level=rr.TextLogLevel.ERROR))
 
     def _release(self) -> None:
-        self._rec.flush()
-        self._rec.disconnect()
+        """The last flush and the end of the file, in a thread waited for a bounded time: the SDK's
+        disconnect() has no timeout. A thread that does not end keeps the stream (its Python object
+        must outlive the process: freeing it disconnects it, which would block)."""
+        rec, last = self._rec, self._buffer.last_t if self._samples else 0.0
+        given_up = self._given_up is not None
+        timeout = None if given_up else self._close_timeout_s
+        errors: list[str] = []
+        with _quiet_stderr():  # a broken sink's complaints from Rust: close() says it in one line
+            ended, _ = _within(
+                _GIVEN_UP_WAIT_S if given_up else self._close_timeout_s, lambda: _finish(rec, timeout, errors)
+            )
+        if not given_up and (errors or not ended):
+            why = errors[0] if errors else f"it did not end within {self._close_timeout_s:g} s"
+            self._given_up = f"its last flush at t = {last:g} s failed: {why}"
+        if not ended:
+            _bound_exit()
 
     def _complete(self) -> None:
+        if self._given_up is not None:
+            raise RecorderError(f"the Rerun log {self.path} may be incomplete: {self._given_up}")
         write_indexed(self.path, self._recording_id)
+
+
+def _within(seconds: float, call: Callable[[], object]) -> tuple[bool, Exception | None]:
+    """`call()` in a daemon thread, waited for at most `seconds`: whether it ended, and what it raised.
+    A thread that does not end keeps what `call` refers to (the stream: freeing it would block)."""
+    raised: list[Exception] = []
+
+    def run() -> None:
+        try:
+            call()
+        except Exception as exc:  # noqa: BLE001 - handed to the caller
+            raised.append(exc)
+
+    thread = threading.Thread(target=run, name="rrd-sink", daemon=True)
+    thread.start()
+    thread.join(seconds)
+    return not thread.is_alive(), raised[0] if raised else None
+
+
+def _finish(rec: rr.RecordingStream, timeout_s: float | None, errors: list[str]) -> None:
+    """The last flush (none if `timeout_s` is None: the stream was given up) and the end of the file."""
+    if timeout_s is not None:
+        try:
+            rec.flush(timeout_sec=timeout_s)
+        except RuntimeError as exc:  # a timeout or a failure
+            errors.append(str(exc))
+    rec.disconnect()
+
+
+@functools.cache  # once per process
+def _bound_exit() -> None:
+    """The SDK's handler at exit (it disconnects every recording, each without a bound) replaced by the
+    same in a thread waited for at most `_EXIT_TIMEOUT_S`: a stream that never ends must not keep the
+    process from exiting."""
+    rr.unregister_shutdown()
+    atexit.register(_shutdown_within, _EXIT_TIMEOUT_S)
+
+
+def _shutdown_within(timeout_s: float) -> None:
+    try:
+        closer = threading.Thread(target=rr.rerun_shutdown, name="rerun-shutdown", daemon=True)
+        closer.start()
+    except RuntimeError:  # no new threads this late in the interpreter's exit: skip the SDK's shutdown
+        return
+    closer.join(timeout_s)
 
 
 @contextlib.contextmanager
 def _quiet_stderr() -> Iterator[None]:
     """Standard error (file descriptor 2) to /dev/null for the duration: the Rerun SDK warns from
     Rust, which no Python filter reaches, and only RUST_LOG set before it is imported would. What
-    other threads write to stderr meanwhile (the call to save() takes about a millisecond) is lost."""
+    other threads write to stderr meanwhile is lost: about a millisecond (save(), close()), up to their
+    timeouts with a stuck file sink."""
     sys.stderr.flush()
     saved = os.dup(2)
     null = os.open(os.devnull, os.O_WRONLY)
