@@ -7,24 +7,22 @@ rather than one entity per series. The recording stream's file sink writes each 
 the stream is flushed every `_FLUSH_EVERY_BATCHES` batches and on close. The run is written without
 the RRD footer, and close() writes the file again with it (`rrd_rewrite`).
 
-No call into the SDK may hold the run up: every flush has a timeout, and close() waits a bounded time
-for the end of the file. A stream whose flush times out or fails is given up: nothing more is sent to
-it, the run goes on, and close() raises a one-line `RecorderError` saying the Rerun log may be
-incomplete (the MCAP log and the summary are written as ever).
+No call into the SDK may hold the run up (`rrd_sink`: where the SDK waits without a bound): every
+flush has a timeout, and opening the file and its end are waited for a bounded time. A stream whose
+flush times out or fails is given up: nothing more is sent to it (a call could then block), the run
+goes on, and close() raises a one-line `RecorderError` saying the Rerun log may be incomplete; the
+MCAP log and the summary are written as ever.
 """
 
 from __future__ import annotations
 
-import atexit
 import contextlib
-import functools
 import json
 import os
 import sys
-import threading
 import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +44,7 @@ from cosim.recorders.rrd_layout import (
     default_blueprint,
 )
 from cosim.recorders.rrd_rewrite import write_indexed
+from cosim.recorders.rrd_sink import CLOSE_TIMEOUT_S, FLUSH_TIMEOUT_S, GIVEN_UP_WAIT_S, within
 from cosim.signals import RunInfo
 
 __all__ = [
@@ -100,23 +99,9 @@ _SCHEMA = pa.schema(
     + [_tensor_field(entity) for entity in PLAN_ENTITIES]
 )
 # Batches between two blocking flushes of the stream. The file sink writes each batch soon after it
-# is sent anyway; flushing costs about a millisecond, so it is done every few seconds only.
+# is sent anyway; flushing costs about a millisecond, so it is done every few seconds only. Each waits
+# at most FLUSH_TIMEOUT_S (cosim.recorders.rrd_sink: why, and the SDK's other waits).
 _FLUSH_EVERY_BATCHES = 10
-# Seconds a flush of the stream may wait for its file writer. A flush takes about a millisecond on a
-# working disk (what it waits for is at most those 10 batches, a few MB); a writer that has not done in
-# 5 s is stuck, and would stay so: rerun-sdk 0.41's flush() waits forever once its file writer stopped
-# on a failed write (a full disk) with a flush queued behind it, or on a pipe or share nobody drains.
-_FLUSH_TIMEOUT_S = 5.0
-# Seconds close() waits for the last flush and the end of the file (the stream's disconnect(), which has
-# no timeout in the SDK). Longer than a periodic flush: the last batches and the end of the file are
-# written at once, on what may be a slow disk; short enough that an interrupted run still exits soon.
-_CLOSE_TIMEOUT_S = 10.0
-# Seconds close() waits for the end of a stream already given up: a writer that stopped on an error
-# ends at once, a stuck one does not end anyway.
-_GIVEN_UP_WAIT_S = 0.5
-# Seconds the SDK's own handler at exit may take once a stream was given up: it disconnects every
-# recording without a bound, and would wait for the stuck one forever.
-_EXIT_TIMEOUT_S = 2.0
 
 
 _EMPTY_UNION_CHILDREN = tuple(pa.array([], type=_TENSOR_UNION.field(i).type) for i in range(_TENSOR_UNION.num_fields))
@@ -167,8 +152,8 @@ class RerunRecorder(BufferedRecorder):
         info: RunInfo,
         *,
         flush_period_s: float = RRD_FLUSH_PERIOD_S,
-        flush_timeout_s: float = _FLUSH_TIMEOUT_S,
-        close_timeout_s: float = _CLOSE_TIMEOUT_S,
+        flush_timeout_s: float = FLUSH_TIMEOUT_S,
+        close_timeout_s: float = CLOSE_TIMEOUT_S,
     ) -> None:
         super().__init__(path, info, flush_period_s)
         self._flush_timeout_s = flush_timeout_s
@@ -187,7 +172,7 @@ class RerunRecorder(BufferedRecorder):
         flush without a bound. Its errors (a file that cannot be created) are raised here."""
         rec, path, blueprint = self._rec, self.path, default_blueprint()
         with _quiet_stderr():  # the SDK warns that a file without footer is slower to seek; close() writes one
-            ended, raised = _within(
+            ended, raised = within(
                 self._flush_timeout_s, lambda: rec.save(path, default_blueprint=blueprint, write_footer=False)
             )
         if raised is not None:
@@ -286,36 +271,19 @@ class RerunRecorder(BufferedRecorder):
         timeout = None if given_up else self._close_timeout_s
         errors: list[str] = []
         with _quiet_stderr():  # a broken sink's complaints from Rust: close() says it in one line
-            ended, _ = _within(
-                _GIVEN_UP_WAIT_S if given_up else self._close_timeout_s, lambda: _finish(rec, timeout, errors)
+            ended, _ = within(
+                GIVEN_UP_WAIT_S if given_up else self._close_timeout_s, lambda: _finish(rec, timeout, errors)
             )
-        if not given_up and (errors or not ended):
-            why = errors[0] if errors else f"it did not end within {self._close_timeout_s:g} s"
-            self._given_up = f"its last flush at t = {last:g} s failed: {why}"
-        if not ended:
-            _bound_exit()
+        if not given_up and not ended:
+            self._given_up = f"its last flush at t = {last:g} s did not end within {self._close_timeout_s:g} s"
+        elif not given_up and errors:
+            self._given_up = f"its last flush at t = {last:g} s failed: {errors[0]}"
 
     def _complete(self) -> None:
         if self._given_up is not None:
             raise RecorderError(f"the Rerun log {self.path} may be incomplete: {self._given_up}")
-        write_indexed(self.path, self._recording_id)
-
-
-def _within(seconds: float, call: Callable[[], object]) -> tuple[bool, Exception | None]:
-    """`call()` in a daemon thread, waited for at most `seconds`: whether it ended, and what it raised.
-    A thread that does not end keeps what `call` refers to (the stream: freeing it would block)."""
-    raised: list[Exception] = []
-
-    def run() -> None:
-        try:
-            call()
-        except Exception as exc:  # noqa: BLE001 - handed to the caller
-            raised.append(exc)
-
-    thread = threading.Thread(target=run, name="rrd-sink", daemon=True)
-    thread.start()
-    thread.join(seconds)
-    return not thread.is_alive(), raised[0] if raised else None
+        with _quiet_stderr():  # as in _release: a failure is the RecorderError it raises
+            write_indexed(self.path, self._recording_id)
 
 
 def _finish(rec: rr.RecordingStream, timeout_s: float | None, errors: list[str]) -> None:
@@ -326,24 +294,6 @@ def _finish(rec: rr.RecordingStream, timeout_s: float | None, errors: list[str])
         except RuntimeError as exc:  # a timeout or a failure
             errors.append(str(exc))
     rec.disconnect()
-
-
-@functools.cache  # once per process
-def _bound_exit() -> None:
-    """The SDK's handler at exit (it disconnects every recording, each without a bound) replaced by the
-    same in a thread waited for at most `_EXIT_TIMEOUT_S`: a stream that never ends must not keep the
-    process from exiting."""
-    rr.unregister_shutdown()
-    atexit.register(_shutdown_within, _EXIT_TIMEOUT_S)
-
-
-def _shutdown_within(timeout_s: float) -> None:
-    try:
-        closer = threading.Thread(target=rr.rerun_shutdown, name="rerun-shutdown", daemon=True)
-        closer.start()
-    except RuntimeError:  # no new threads this late in the interpreter's exit: skip the SDK's shutdown
-        return
-    closer.join(timeout_s)
 
 
 @contextlib.contextmanager

@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk, RrdReader
 
+from cosim.recorders.base import RecorderError
+from cosim.recorders.repair import rrd_complete_prefix
 from cosim.recorders.rrd_layout import APPLICATION_ID, TIMELINE, default_blueprint
+from cosim.recorders.rrd_sink import CLOSE_TIMEOUT_S, GIVEN_UP_WAIT_S, within
 
 # The SDK's compaction limits for the viewer (rerun.chunk.OptimizationProfile.LIVE): merged chunks
 # of an entity stay below both.
@@ -67,7 +71,7 @@ class ChunkMerger:
         self._rec.send_chunks(chunk)
         self._sent += 1
         if self._sent % _MERGE_FLUSH_EVERY == 0:
-            self._rec.flush()
+            self._rec.flush(timeout_sec=CLOSE_TIMEOUT_S)  # RuntimeError on a timeout or a failure
 
     def finish(self) -> None:
         """Send what is still merging."""
@@ -102,12 +106,13 @@ def write_indexed(path: Path, recording_id: str, target: Path | None = None, sum
     """Write the footer-less recording `path` again, with the RRD footer and merged chunks
     (`ChunkMerger`), and the default blueprint; the new file replaces `target` (default: `path`) once
     complete, so a failure leaves the readable file without footer. `summary`: a `run/summary`
-    document to add (for a recording whose run died before it wrote its own)."""
+    document to add (for a recording whose run died before it wrote its own). RecorderError when the
+    new file is not whole (a full disk) or the SDK's stream does not end in time (cosim.recorders.rrd_sink)."""
     target = path if target is None else target
     partial = target.with_name(f".{target.name}.indexing")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
     try:
-        rec.save(partial, default_blueprint=default_blueprint())
+        _bounded(f"opening {partial}", lambda: rec.save(partial, default_blueprint=default_blueprint()))
         merger = ChunkMerger(rec)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="RRD file has no footer")
@@ -116,10 +121,29 @@ def write_indexed(path: Path, recording_id: str, target: Path | None = None, sum
         merger.finish()
         if summary is not None:
             rec.log("run/summary", rr.TextDocument(summary, media_type="text/plain"), static=True)
-        rec.flush()
-        rec.disconnect()
+        rec.flush(timeout_sec=CLOSE_TIMEOUT_S)
+        _bounded(f"ending {partial}", rec.disconnect)
+        if not rrd_complete_prefix(partial)[1]:  # the SDK's writer only logs a failed write (a full disk)
+            raise _Failed("the new file was cut off: its writer stopped")
         os.replace(partial, target)
-    except BaseException:
-        rec.disconnect()
+    except BaseException as exc:
+        within(GIVEN_UP_WAIT_S, rec.disconnect)
         partial.unlink(missing_ok=True)
+        if isinstance(exc, RuntimeError | _Failed):  # RuntimeError: the SDK's flush timed out or failed
+            raise RecorderError(
+                f"writing {target} again with its footer failed ({exc}); it is left as it was"
+            ) from None
         raise
+
+
+class _Failed(Exception):
+    """The file written again is not whole."""
+
+
+def _bounded(what: str, call: Callable[[], object]) -> None:
+    """`call()` (an SDK call without a timeout) waited for at most CLOSE_TIMEOUT_S; what it raises, raised."""
+    ended, raised = within(CLOSE_TIMEOUT_S, call)
+    if raised is not None:
+        raise raised
+    if not ended:
+        raise _Failed(f"{what} did not end within {CLOSE_TIMEOUT_S:g} s")
