@@ -26,9 +26,18 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   the least-norm current the band holds, u = clip(0, -d^ - Fc/2, -d^ + Fc/2) (0 unless the cogging
   estimate exceeds Fc/2), and static friction is the known disturbance that makes the model rest
   (-(u + d^)), so d^ does not integrate while stuck. The hold ends with a new move, or when the mean
-  of the measurements since the hold began is off the set point by more than ``hold_band`` and by
-  more than 5 standard errors of that mean (a carriage stuck off target, or pushed away): then the
-  correction is planned as a move.
+  of the measurements since the hold began is off the set point by more than the band and by more
+  than 3 standard errors of that mean (a carriage stuck off target, or pushed away): then the
+  correction is planned as a move. A carriage held at rest does not move, so the spread of a hold's
+  measurements is the measurement noise: its standard deviation sigma^, from the longest hold so far
+  (at least 10 samples; the run's first hold, at rest before the first move, gives it), sets the
+  standard error of that test and widens the band to max(``hold_band``, sigma^). Before sigma^ is
+  known the test uses the hold's own spread, at 5 standard errors (so few samples give a poor spread).
+  Why the noise sets the band: a correction from rest cannot be finer than a few micrometres (the
+  breakaway threshold is uncertain by the cogging estimate's error), so correcting a carriage that
+  rests within one noise standard deviation of the set point pushes it out more often than in. With
+  2 um noise the issue-11 class at random (benchmarks/grid_stick_slip_random.py, 6 seeds) met every
+  target in 55 % of the runs with the 1 um band and the 5-standard-error test, 69 % with these.
 - **landing** (opt-in, ``friction_landing``; :mod:`controller.landing`): after the arrival, a carriage
   that breaks away from rest (its measurement jumps) is landed on the set point from the motion
   instead of being corrected by the plan, and then held.
@@ -49,8 +58,20 @@ _ENTRY = 2.0
 """The hold begins inside this many hold bands of estimated error (noisier than the mean that ends it)."""
 
 _SIGNIFICANCE = 5.0
-"""The hold ends only when the mean error exceeds this many standard errors of the mean: the test is
-repeated every sample, so 3 would end a hold on the target by chance (seen with 2 um noise)."""
+"""Before the noise is known, the hold ends only when the mean error exceeds this many standard errors
+of the mean from the hold's own spread: the test is repeated every sample on a spread of a few
+samples, so 3 would end a hold on the target by chance (seen with 2 um noise)."""
+
+_KNOWN_SIGNIFICANCE = 3.0
+"""With the noise known (sigma^), this many standard errors sigma^ / sqrt(n). The band (at least
+sigma^ off) keeps a long hold on the target from ending by chance: at n samples it is sqrt(n)
+standard errors."""
+
+_NOISE_SAMPLES = 10
+"""A hold gives the noise's standard deviation from this many samples on."""
+
+_NOISE_BANDS = 1.0
+"""The band is at least this many noise standard deviations."""
 
 _DECAY = 0.85
 """After the arrival, each reversal of the motion scales the level compensated while moving by this."""
@@ -101,11 +122,15 @@ class FrictionModel:
         self.floor = _REST_DECAY_FLOOR if rest_decay else _FLOOR
         self.last_input = 0.0
         """The input of the last sample (the controller sets it): a breakaway's tells the friction."""
+        self.noise_std = 0.0
+        """The measurement noise's standard deviation seen at rest (0: not yet known)."""
+        self._noise_count = 0  # the samples it is from (the longest hold so far)
 
     def reset(self) -> None:
         """At rest, held (the start of a run)."""
         self._start_hold()
         self.level, self.direction, self.known, self.last_input = self.coulomb, 0.0, 0.0, 0.0
+        self.noise_std, self._noise_count = 0.0, 0
         if self.landing is not None:
             self.landing.reset()
 
@@ -122,8 +147,17 @@ class FrictionModel:
             return False
         mean = self._sum / n
         variance = max(self._sum_sq / n - mean * mean, 0.0)
+        noise = self.noise_std  # from before this sample
+        if n >= _NOISE_SAMPLES and n > self._noise_count:
+            self.noise_std, self._noise_count = math.sqrt(variance * n / (n - 1)), n
         off = abs(y_ref - self._first - mean)
-        return off > self.hold_band and off > _SIGNIFICANCE * math.sqrt(variance / (n - 1))
+        if noise > 0.0:
+            return off > self.band() and off > _KNOWN_SIGNIFICANCE * noise / math.sqrt(n)
+        return off > self.band() and off > _SIGNIFICANCE * math.sqrt(variance / (n - 1))
+
+    def band(self) -> float:
+        """The hold band: ``hold_band``, or the noise's standard deviation when that is wider."""
+        return max(self.hold_band, _NOISE_BANDS * self.noise_std)
 
     def _start_hold(self) -> None:
         self.holding = True
@@ -172,6 +206,6 @@ class FrictionModel:
         if self.holding:
             if k_star > 0 or self._hold_broken(y, y_ref):
                 self.holding = False
-        elif k_star == 0 and abs(error) <= _ENTRY * self.hold_band and abs(speed) <= self.rest_velocity:
+        elif k_star == 0 and abs(error) <= _ENTRY * self.band() and abs(speed) <= self.rest_velocity:
             self._start_hold()
             self._hold_broken(y, y_ref)

@@ -110,6 +110,8 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
         scalars.update(coulomb=fm.coulomb, hold_band=fm.hold_band, rest_velocity=fm.rest_velocity)
         scalars.update(entry=friction._ENTRY, significance=friction._SIGNIFICANCE, decay=friction._DECAY)
         scalars.update(floor=fm.floor, min_hold_samples=float(friction._MIN_HOLD_SAMPLES))
+        scalars.update(known_significance=friction._KNOWN_SIGNIFICANCE, noise_bands=friction._NOISE_BANDS)
+        scalars["noise_samples"] = float(friction._NOISE_SAMPLES)
         scalars["rest_decay"] = float(fm.rest_decay)
         arrays["friction_rows"] = fm._rows
         if fm.landing is not None:  # controller.landing: its physics and constants

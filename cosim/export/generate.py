@@ -133,10 +133,12 @@ def _config(tables: ControllerTables, scenario: str) -> str:
         f"#define EOMPC_FALLBACK_ENERGY_WEIGHT {c_literal(k['fallback_energy_weight'])}",
         f"#define EOMPC_NO_BOUND {c_literal(k['no_bound'])}",
     ]
-    friction = ("coulomb", "hold_band", "rest_velocity", "entry", "significance", "decay", "floor")
+    friction = ["coulomb", "hold_band", "rest_velocity", "entry", "significance", "known_significance"]
+    friction += ["noise_bands", "decay", "floor"]
     for name in friction:
         lines.append(f"#define EOMPC_{name.upper()} {c_literal(k.get(name, 0.0))}")
     lines.append(f"#define EOMPC_MIN_HOLD_SAMPLES {int(k.get('min_hold_samples', 0))}")
+    lines.append(f"#define EOMPC_NOISE_SAMPLES {int(k.get('noise_samples', 0))}")
     lines.append(f"#define EOMPC_REST_DECAY {int(k.get('rest_decay', 0))} /* friction_rest_decay */")
     lines.append(f"#define EOMPC_LANDING {int(k.get('landing', 0))} /* controller.landing (friction_landing) */")
     for name in ("dt", "alpha", "phi1", "phi2", "gain", "jump", "spreads", "brake", "reach"):

@@ -61,3 +61,55 @@ def test_paper_settings_build_no_friction_model():
     tuned = ctl.ControllerSettings(friction_coulomb=0.3)
     assert ctl.make_controller("eompc", ctl.PAPER_MODEL, tuned).friction is None  # no disturbance model
     assert ctl.make_controller("offset-free-mpc", ctl.PAPER_MODEL, tuned).friction is not None
+
+
+def alternating(offset, spread, n):
+    """Measurements offset +- spread in turn: a spread known exactly (its standard deviation is spread)."""
+    return [offset + spread * (1.0 if k % 2 else -1.0) for k in range(n)]
+
+
+def learned(spread, samples=40):
+    """A model that rested ``samples`` samples on the set point with that spread, then made a move."""
+    model = held()
+    for y in alternating(0.0, spread, samples):
+        model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
+    model.disturbance(at_rest(0.0, 0.0), 0.0, 0.0, 5)  # a move ends the hold
+    return model
+
+
+def samples_held(model, measurements):
+    """Samples until the hold ends (None: it held throughout); the first sample begins the hold."""
+    for k, y in enumerate(measurements, start=1):
+        model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
+        if k > 1 and not model.holding:
+            return k
+    return None
+
+
+def test_a_hold_learns_the_noise_at_rest_and_the_band_is_at_least_that():
+    """The spread of 40 held samples is the noise: 2 um noise widens the 1 um band to about 2 um; 0.5 um
+    noise leaves it; before 10 samples nothing is known."""
+    rng = np.random.default_rng(3)
+    model = held()
+    for k, y in enumerate(2e-6 * rng.standard_normal(40), start=1):
+        model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
+        assert (model.noise_std > 0.0) == (k >= 10)
+    assert model.noise_std == pytest.approx(2e-6, rel=0.3)
+    assert model.band() == model.noise_std
+    assert learned(0.5e-6).band() == 1e-6
+    model.reset()
+    assert model.noise_std == 0.0 and model.band() == 1e-6
+
+
+def test_a_carriage_resting_inside_the_noise_is_not_corrected():
+    """Resting 1.5 um off: with 2 um noise (band 2.03 um) the hold holds for 2000 samples; with 0.5 um
+    noise (band 1 um) it ends at the fifth sample."""
+    assert samples_held(learned(2e-6), alternating(1.5e-6, 2e-6, 2000)) is None
+    assert samples_held(learned(0.5e-6), alternating(1.5e-6, 0.5e-6, 2000)) == 5
+
+
+def test_with_the_noise_known_a_carriage_off_target_is_seen_sooner():
+    """3 um off with a 2 um spread: 3 standard errors of the known noise end the hold at the sixth
+    sample; unknown, 5 standard errors of the hold's own spread take 11."""
+    assert samples_held(learned(2e-6), alternating(3e-6, 2e-6, 200)) == 6
+    assert samples_held(held(), alternating(3e-6, 2e-6, 200)) == 11

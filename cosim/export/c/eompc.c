@@ -128,8 +128,8 @@ typedef struct {
 } landing_state;
 
 typedef struct {
-    int holding, count;
-    double first, sum, sum_sq, level, direction, known, last_input;
+    int holding, count, noise_count;
+    double first, sum, sum_sq, level, direction, known, last_input, noise_std;
     landing_state land;
 } friction_state;
 
@@ -272,6 +272,7 @@ int eompc_reset(eompc_controller *c, const double *y0) {
     c->plan_n = NMAX < EOMPC_N_MIN_SETTLE ? NMAX : EOMPC_N_MIN_SETTLE, c->plan_kind = 0;
     start_hold(&c->fr);
     c->fr.level = EOMPC_COULOMB, c->fr.direction = 0.0, c->fr.known = 0.0, c->fr.last_input = 0.0;
+    c->fr.noise_std = 0.0, c->fr.noise_count = 0;
     memset(&c->fr.land, 0, sizeof(c->fr.land)); /* Landing.reset */
     adapt_reset(&c->ad);
     return 0;
@@ -346,8 +347,14 @@ static double adapt_correct(const adaptation_state *a, double w, double v_hat) {
 
 static double sign_of(double value) { return value > 0.0 ? 1.0 : value < 0.0 ? -1.0 : 0.0; }
 
+/* FrictionModel.band: the hold band, or the noise's standard deviation when that is wider */
+static double hold_band(const friction_state *f) {
+    const double noise = EOMPC_NOISE_BANDS * f->noise_std;
+    return noise > EOMPC_HOLD_BAND ? noise : EOMPC_HOLD_BAND;
+}
+
 static int hold_broken(friction_state *f, double y, double y_ref) {
-    double dy, mean, variance, off;
+    double dy, mean, variance, off, noise;
     int n;
     if (f->count == 0) f->first = y;
     dy = y - f->first;
@@ -359,8 +366,13 @@ static int hold_broken(friction_state *f, double y, double y_ref) {
     mean = f->sum / n;
     variance = f->sum_sq / n - mean * mean;
     if (variance < 0.0) variance = 0.0;
+    noise = f->noise_std; /* from before this sample */
+    if (n >= (int)EOMPC_NOISE_SAMPLES && n > f->noise_count) {
+        f->noise_std = sqrt(variance * n / (n - 1)), f->noise_count = n;
+    }
     off = fabs(y_ref - f->first - mean);
-    return off > EOMPC_HOLD_BAND && off > EOMPC_SIGNIFICANCE * sqrt(variance / (n - 1));
+    if (noise > 0.0) return off > hold_band(f) && off > EOMPC_KNOWN_SIGNIFICANCE * noise / sqrt((double)n);
+    return off > hold_band(f) && off > EOMPC_SIGNIFICANCE * sqrt(variance / (n - 1));
 }
 
 #if EOMPC_LANDING
@@ -470,7 +482,7 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
 #endif
     if (f->holding) { /* _update_hold */
         if (k_star > 0 || hold_broken(f, y, y_ref)) f->holding = 0;
-    } else if (k_star == 0 && fabs(error) <= EOMPC_ENTRY * EOMPC_HOLD_BAND && fabs(speed) <= EOMPC_REST_VELOCITY) {
+    } else if (k_star == 0 && fabs(error) <= EOMPC_ENTRY * hold_band(f) && fabs(speed) <= EOMPC_REST_VELOCITY) {
         start_hold(f);
         hold_broken(f, y, y_ref);
     }
