@@ -19,9 +19,9 @@ from collections.abc import Callable
 
 import rerun as rr
 
-# Seconds a flush of a recording's stream may wait for its file writer. A flush takes about a
-# millisecond on a working disk (the recorder flushes every 10 batches, a few MB at most); a writer
-# that has not done in 5 s is stuck, and stays so (see above).
+# Seconds a flush of a recording's stream may wait for its file writer. On a working disk a flush
+# takes 0.3-0.8 ms (the recorder flushes every 10 batches: 0.4 MB at 100 Hz with N_max = 80; tested
+# below 50 ms); a writer that has not done in 5 s is stuck, and stays so (see above).
 FLUSH_TIMEOUT_S = 5.0
 # Seconds for the last flush and the end of a file (disconnect()), and for each flush of the file
 # written again with its footer (up to 256 merged chunks, some MB). Longer than a periodic flush:

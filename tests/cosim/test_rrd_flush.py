@@ -286,3 +286,28 @@ def test_a_disk_with_room_for_the_run_but_not_for_its_rrd_written_again(tmp_path
     rerun_accepts("rrd", "verify", "--check-footers", "false", str(rrd))
     assert sorted(p.name for p in small_disk.iterdir()) == sorted([rrd.name, mcap.name, summary_file.name])
     assert cosim.tmp_left() == []
+
+
+def test_flushes_on_a_working_disk_are_far_below_their_timeout(tmp_path, monkeypatch):
+    """The premise of the timeouts: on a working disk the header's and each periodic flush (10 batches,
+    0.4 MB here) take well under a millisecond (below 50 ms, a hundredth of FLUSH_TIMEOUT_S, asserted),
+    and the close, its end and the file written again with its footer about 20 ms (below 1 s)."""
+    took: list[float] = []
+    flush = RerunRecorder._flush
+
+    def timed(self: RerunRecorder, t: float) -> None:
+        start = time.perf_counter()
+        flush(self, t)
+        took.append(time.perf_counter() - start)
+
+    monkeypatch.setattr(RerunRecorder, "_flush", timed)
+    rrd = tmp_path / "run.rrd"
+    recorder = RerunRecorder(rrd, synthetic_info())
+    for s in synthetic_run(2000):  # 20 batches: two periodic flushes
+        recorder.sample(s.t, s)
+    start = time.perf_counter()
+    recorder.close(summary={})
+    closing = time.perf_counter() - start
+    assert len(took) == 3 and max(took) < rrd_sink.FLUSH_TIMEOUT_S / 100, took
+    assert closing < 1.0, closing
+    rerun_accepts("rrd", "verify", str(rrd))  # whole, with its footer
