@@ -288,26 +288,23 @@ def test_a_disk_with_room_for_the_run_but_not_for_its_rrd_written_again(tmp_path
     assert cosim.tmp_left() == []
 
 
-def test_flushes_on_a_working_disk_are_far_below_their_timeout(tmp_path, monkeypatch):
-    """The premise of the timeouts: on a working disk the header's and each periodic flush (10 batches,
-    0.4 MB here) take well under a millisecond (below 50 ms, a hundredth of FLUSH_TIMEOUT_S, asserted),
-    and the close, its end and the file written again with its footer about 20 ms (below 1 s)."""
-    took: list[float] = []
+def test_on_a_working_disk_every_flush_ends_and_the_file_is_whole(tmp_path, monkeypatch):
+    """The header's and each periodic flush (10 batches) end without giving the stream up, and the
+    file written again on close verifies. Their speed (0.3-0.8 ms a flush, against the 5 s timeout;
+    the close about 20 ms) is measured by benchmarks/bench_recorders.py, not here."""
+    flushes: list[float] = []
     flush = RerunRecorder._flush
 
-    def timed(self: RerunRecorder, t: float) -> None:
-        start = time.perf_counter()
+    def counted(self: RerunRecorder, t: float) -> None:
         flush(self, t)
-        took.append(time.perf_counter() - start)
+        flushes.append(t)
 
-    monkeypatch.setattr(RerunRecorder, "_flush", timed)
+    monkeypatch.setattr(RerunRecorder, "_flush", counted)
     rrd = tmp_path / "run.rrd"
     recorder = RerunRecorder(rrd, synthetic_info())
     for s in synthetic_run(2000):  # 20 batches: two periodic flushes
         recorder.sample(s.t, s)
-    start = time.perf_counter()
+    assert recorder._given_up is None
     recorder.close(summary={})
-    closing = time.perf_counter() - start
-    assert len(took) == 3 and max(took) < rrd_sink.FLUSH_TIMEOUT_S / 100, took
-    assert closing < 1.0, closing
+    assert len(flushes) == 3, flushes
     rerun_accepts("rrd", "verify", str(rrd))  # whole, with its footer
