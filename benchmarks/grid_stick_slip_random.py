@@ -12,14 +12,16 @@ issue defines, all factors at once:
 - plant: mass 5 kg +-20 %, damping 92.5 N s/m +-30 %, cogging x0..x2, pole pitch 10, 15, 20 or 30 mm;
 - noise: 0.5 um (half the cases), 1 or 2 um;
 - friction: `known` keeps the plant's Coulomb level 0.3 A = the model's and no breakaway above it;
-  `off` draws the Coulomb level 0.3 A +-30 % and a breakaway 0-50 % above it (the model keeps 0.3 A).
+  `off` draws the Coulomb level 0.3 A +-30 % and a breakaway 0-50 % above it (the model keeps 0.3 A);
+  `coulomb` draws the same cases as `off` and gives the controller the Coulomb level (as a model file
+  from `cosim identify` would), not the breakaway: what the breakaway alone costs.
 
 Each case runs on noise seeds 1..S (runs last until 1 s after the requested arrival). A run meets the
 targets when its true RMS error over the last 0.5 s is at most max(1.5 um, 3 noise std), its error at
 the requested arrival at most 50 um and it settles inside 2 um at most 0.2 s after the arrival. The
 cases are drawn from a fixed seed (`--draw`), so two runs of this script judge the same cases.
 
-    python benchmarks/grid_stick_slip_random.py [--cases 150] [--seeds 3] [--friction known|off] [--jobs 2]
+    python benchmarks/grid_stick_slip_random.py [--cases 150] [--seeds 3] [--friction known|off|coulomb] [--jobs 2]
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ from cosim import master, scenario
 P = "plant.parameters."
 PITCHES = (0.01, 0.015, 0.02, 0.03)
 NOISES = (0.5e-6, 0.5e-6, 1e-6, 2e-6)
+KNOWN = "controller.by_kind.offset-free-eompc.friction_coulomb"
+"""The controller's Coulomb level (friction `coulomb`)."""
 DRAW = 12345
 """The seed the cases are drawn from."""
 
@@ -60,9 +64,11 @@ def cases(count: int, friction: str, draw: int = DRAW) -> list[list[str]]:
             f"{P}cogging_period={rng.choice(PITCHES)}",
             f"noise.std={rng.choice(NOISES)}",
         ]
-        if friction == "off":
+        if friction in ("off", "coulomb"):
             coulomb = 0.3 * rng.uniform(0.7, 1.3)
             case += [f"{P}coulomb_current={coulomb:.4g}", f"{P}static_current={coulomb * rng.uniform(1.0, 1.5):.4g}"]
+            if friction == "coulomb":
+                case.append(f"{KNOWN}={coulomb:.4g}")
         out.append(case)
     return out
 
@@ -148,6 +154,13 @@ def report(drawn: list[list[str]], outcomes: list[list[Outcome]]) -> str:
         f"| settled inside 2 um <= 0.2 s after arrival | {rate('settle_ok')} |",
         f"| all three | {rate('ok')} |",
         "",
+        "all three, by noise: "
+        + ", ".join(
+            f"{noise * 1e6:g} um {sum(o.ok for o in runs) / len(runs):.0%} of {len(runs)}"
+            for noise in sorted({o.noise for _, o in flat})
+            for runs in [[o for _, o in flat if o.noise == noise]]
+        ),
+        "",
     ]
     rms_case, rms = max(flat, key=lambda item: item[1].rms / max(1.5e-6, 3.0 * item[1].noise))
     arr_case, arr = max(flat, key=lambda item: item[1].arrival)
@@ -167,7 +180,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=150, help="cases drawn (default 150)")
     parser.add_argument("--seeds", type=int, default=3, help="noise seeds per case (default 3)")
-    parser.add_argument("--friction", choices=("known", "off"), default="known")
+    parser.add_argument("--friction", choices=("known", "off", "coulomb"), default="known")
     parser.add_argument("--draw", type=int, default=DRAW, help=f"seed the cases are drawn from (default {DRAW})")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
     args = parser.parse_args(argv)

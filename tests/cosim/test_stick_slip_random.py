@@ -1,7 +1,7 @@
 """Random cases of issue 11's class (benchmarks/grid_stick_slip_random.py): the draw stays inside the
 class the issue defines, and a fast subset, real FMU and real solver, keeps the class's pass rates
-measured in session 6 (friction known: 82.0 % of 450 runs, 90 % of this subset's 40; friction off the
-model: 26.9 % of 450, 33 % of this subset's 30)."""
+(session 7: friction known 86.9 % of 450 runs, 37 of this subset's 40 (36 in session 6); friction off
+the model 28.0 % of 450, 11 of this subset's 30 (10)). The thresholds allow one run less."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ def _values(case: list[str]) -> dict[str, float]:
     return {key.split(".")[-1]: float(value) for key, value in (item.split("=") for item in case)}
 
 
-@pytest.mark.parametrize("friction", ["known", "off"])
+@pytest.mark.parametrize("friction", ["known", "off", "coulomb"])
 def test_the_cases_are_drawn_from_the_class_and_the_same_each_time(friction: str) -> None:
     drawn = cases(300, friction)
     assert drawn == cases(300, friction)
@@ -32,11 +32,15 @@ def test_the_cases_are_drawn_from_the_class_and_the_same_each_time(friction: str
         assert 64.75 * (1 - 1e-3) <= v["damping"] <= 120.25 * (1 + 1e-3)
         assert 0.0 <= v["cogging_scale"] <= 2.0
         assert v["cogging_period"] in PITCHES and v["std"] in NOISES
-        if friction == "off":
+        if friction != "known":
             assert 0.21 * (1 - 1e-3) <= v["coulomb_current"] <= 0.39 * (1 + 1e-3)
             assert 1.0 - 1e-3 <= v["static_current"] / v["coulomb_current"] <= 1.5 + 1e-3
         else:
             assert "coulomb_current" not in v and "static_current" not in v
+        if friction == "coulomb":  # the cases of `off`, and the controller knows the Coulomb level
+            assert v["friction_coulomb"] == v["coulomb_current"]
+    if friction == "coulomb":
+        assert [case[:-1] for case in drawn] == cases(300, "off")
     assert min(targets) < -0.1 and max(targets) > 0.1  # both directions, large moves too
     assert min(abs(t) for t in targets) < 1e-4  # and micrometre moves
 
@@ -45,11 +49,11 @@ def test_the_friction_known_class_keeps_its_pass_rate() -> None:
     runs = [o for per_case in evaluate(cases(40, "known"), seeds=1) for o in per_case]
     assert sum(o.rms_ok for o in runs) == len(runs)
     assert sum(o.arrival_ok for o in runs) == len(runs)
-    assert sum(o.ok for o in runs) >= 36  # 90 % measured: settling after the arrival is what misses
+    assert sum(o.ok for o in runs) >= 36  # 37 measured: settling after the arrival is what misses
 
 
 def test_the_class_with_friction_off_the_model_keeps_its_pass_rate() -> None:
     runs = [o for per_case in evaluate(cases(30, "off"), seeds=1) for o in per_case]
     assert sum(o.arrival_ok for o in runs) == len(runs)
-    assert sum(o.rms_ok for o in runs) >= 16  # 53 % measured: a breakaway above the model's level hunts
-    assert sum(o.ok for o in runs) >= 10  # 33 % measured
+    assert sum(o.rms_ok for o in runs) >= 17  # 18 measured: a breakaway above the model's level hunts
+    assert sum(o.ok for o in runs) >= 10  # 11 measured
