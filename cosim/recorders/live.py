@@ -39,6 +39,7 @@ import rerun as rr
 from cosim.recorders.base import Batch, BufferedRecorder, RecorderError
 from cosim.recorders.rrd import RerunRecorder
 from cosim.recorders.rrd_layout import APPLICATION_ID, default_blueprint
+from cosim.recorders.rrd_sink import CLOSE_TIMEOUT_S, FLUSH_TIMEOUT_S
 from cosim.signals import RunInfo
 
 # Simulated seconds per batch sent to the viewer: 10 updates per second at real time.
@@ -203,6 +204,8 @@ class LiveRecorder(RerunRecorder):
         if live is None:
             raise RecorderError("log kind 'live': no live viewer is running (open one: `with LiveViewer.start():`)")
         BufferedRecorder.__init__(self, path, info, flush_period_s)  # RerunRecorder's, without its file
+        self._flush_timeout_s, self._close_timeout_s = FLUSH_TIMEOUT_S, CLOSE_TIMEOUT_S
+        self._given_up: str | None = None
         self._last_status = None
         self._batches = 0
         self._recording_id = str(uuid.uuid4())
