@@ -30,7 +30,11 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   than 3 standard errors of that mean (a carriage stuck off target, or pushed away): then the
   correction is planned as a move. A carriage held at rest does not move, so the spread of a hold's
   measurements is the measurement noise: its standard deviation sigma^, from the longest hold so far
-  (at least 10 samples; the run's first hold, at rest before the first move, gives it), sets the
+  (at least 10 samples; the run's first hold, at rest before the first move, gives it), is taken from
+  the spread of their second differences (6 sigma^2 for white noise), which a carriage that drifts
+  at a constant acceleration does not widen (a plant without static friction, a model file's
+  Coulomb level near 0: the `paper` plant's servo hold drifted 318 um, whose plain spread widened
+  the band to 45-70 um and the run to 38 um RMS). It sets the
   standard error of that test and widens the band to max(``hold_band``, sigma^). Before sigma^ is
   known the test uses the hold's own spread, at 5 standard errors (so few samples give a poor spread).
   Why the noise sets the band: a correction from rest cannot be finer than a few micrometres (the
@@ -113,6 +117,8 @@ class FrictionModel:
         self.holding = True
         self._first = self._sum = self._sum_sq = 0.0  # of the measurements since the hold began
         self._count = 0
+        self._last = (0.0, 0.0)  # the last two deviations from the first
+        self._d2_sum = self._d2_sum_sq = 0.0  # and their second differences
         self.level = coulomb  # compensated while moving
         self.direction = 0.0  # of the last motion
         self.known = 0.0
@@ -143,13 +149,20 @@ class FrictionModel:
         self._sum += dy
         self._sum_sq += dy * dy
         n = self._count
+        if n >= 3:  # the second difference: white noise gives it 6 sigma^2, a constant acceleration nothing
+            d2 = dy - 2.0 * self._last[0] + self._last[1]
+            self._d2_sum += d2
+            self._d2_sum_sq += d2 * d2
+        self._last = (dy, self._last[0])
+        noise = self.noise_std  # from before this sample
+        if n >= _NOISE_SAMPLES and n > self._noise_count:
+            m = n - 2
+            spread = (self._d2_sum_sq - self._d2_sum * self._d2_sum / m) / (m - 1)
+            self.noise_std, self._noise_count = math.sqrt(max(spread, 0.0) / 6.0), n
         if n < _MIN_HOLD_SAMPLES:
             return False
         mean = self._sum / n
         variance = max(self._sum_sq / n - mean * mean, 0.0)
-        noise = self.noise_std  # from before this sample
-        if n >= _NOISE_SAMPLES and n > self._noise_count:
-            self.noise_std, self._noise_count = math.sqrt(variance * n / (n - 1)), n
         off = abs(y_ref - self._first - mean)
         if noise > 0.0:
             return off > self.band() and off > _KNOWN_SIGNIFICANCE * noise / math.sqrt(n)
@@ -163,6 +176,8 @@ class FrictionModel:
         self.holding = True
         self._first = self._sum = self._sum_sq = 0.0
         self._count = 0
+        self._last = (0.0, 0.0)  # the last two deviations
+        self._d2_sum = self._d2_sum_sq = 0.0  # of their second differences
 
     def disturbance(
         self, x_hat: NDArray[np.float64], y: float, y_ref: float, k_star: int

@@ -64,14 +64,14 @@ def test_paper_settings_build_no_friction_model():
 
 
 def alternating(offset, spread, n):
-    """Measurements offset +- spread in turn: a spread known exactly (its standard deviation is spread)."""
+    """Measurements offset +- spread in turn: a hold whose mean is known exactly at every sample."""
     return [offset + spread * (1.0 if k % 2 else -1.0) for k in range(n)]
 
 
-def learned(spread, samples=40):
-    """A model that rested ``samples`` samples on the set point with that spread, then made a move."""
-    model = held()
-    for y in alternating(0.0, spread, samples):
+def learned(std, samples=40, seed=2):
+    """A model that rested ``samples`` samples on the set point with white noise of ``std``, then moved."""
+    model, rng = held(), np.random.default_rng(seed)
+    for y in std * rng.standard_normal(samples):
         model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
     model.disturbance(at_rest(0.0, 0.0), 0.0, 0.0, 5)  # a move ends the hold
     return model
@@ -87,29 +87,48 @@ def samples_held(model, measurements):
 
 
 def test_a_hold_learns_the_noise_at_rest_and_the_band_is_at_least_that():
-    """The spread of 40 held samples is the noise: 2 um noise widens the 1 um band to about 2 um; 0.5 um
-    noise leaves it; before 10 samples nothing is known."""
-    rng = np.random.default_rng(3)
-    model = held()
+    """40 held samples give the noise to 40 % on 20 seeds (0.66-1.35 of it): 2 um noise widens the 1 um
+    band to it, 0.5 um leaves it; before 10 samples nothing is known; a new run forgets it."""
+    for seed in range(20):
+        assert learned(2e-6, seed=seed).noise_std == pytest.approx(2e-6, rel=0.4)
+        assert learned(0.5e-6, seed=seed).band() == 1e-6
+    model, rng = held(), np.random.default_rng(3)
     for k, y in enumerate(2e-6 * rng.standard_normal(40), start=1):
         model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
         assert (model.noise_std > 0.0) == (k >= 10)
-    assert model.noise_std == pytest.approx(2e-6, rel=0.3)
-    assert model.band() == model.noise_std
-    assert learned(0.5e-6).band() == 1e-6
+    assert model.band() == model.noise_std > 1e-6
     model.reset()
     assert model.noise_std == 0.0 and model.band() == 1e-6
 
 
+def test_a_carriage_that_drifts_while_held_does_not_widen_the_band():
+    """A plant without static friction drifts while 'held' (the `paper` plant's servo hold moved 318 um):
+    300 um at a constant acceleration over 40 samples, with 0.5 um noise, still gives 0.5 um (to 40 %),
+    from the second differences of the measurements (their plain spread is about 90 um)."""
+    for seed in range(10):
+        model, rng = held(band=1.0), np.random.default_rng(seed)  # a wide band: the hold is not ended
+        k = np.arange(40)
+        for y in 300e-6 * (k / 39.0) ** 2 + 0.5e-6 * rng.standard_normal(40):
+            model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
+        assert model.holding and model.noise_std == pytest.approx(0.5e-6, rel=0.4)
+
+
 def test_a_carriage_resting_inside_the_noise_is_not_corrected():
-    """Resting 1.5 um off: with 2 um noise (band 2.03 um) the hold holds for 2000 samples; with 0.5 um
-    noise (band 1 um) it ends at the fifth sample."""
-    assert samples_held(learned(2e-6), alternating(1.5e-6, 2e-6, 2000)) is None
+    """Resting 1.5 um off, its mean known exactly: with 2 um noise learned (band 1.96 um) the hold holds
+    for 2000 samples; with 0.5 um noise (band 1 um) it ends at the fifth sample."""
+    wide = learned(2e-6)
+    assert wide.band() == pytest.approx(1.96e-6, abs=0.01e-6)
+    assert samples_held(wide, alternating(1.5e-6, 2e-6, 2000)) is None
     assert samples_held(learned(0.5e-6), alternating(1.5e-6, 0.5e-6, 2000)) == 5
 
 
 def test_with_the_noise_known_a_carriage_off_target_is_seen_sooner():
-    """3 um off with a 2 um spread: 3 standard errors of the known noise end the hold at the sixth
-    sample; unknown, 5 standard errors of the hold's own spread take 11."""
-    assert samples_held(learned(2e-6), alternating(3e-6, 2e-6, 200)) == 6
-    assert samples_held(held(), alternating(3e-6, 2e-6, 200)) == 11
+    """3 um off with 2 um noise, 20 seeds: 3 standard errors of the learned noise end the hold after 6
+    samples (median); not yet known, 5 standard errors of the hold's own spread after 8."""
+    learned_noise, own_spread = [], []
+    for seed in range(20):
+        ys = list(3e-6 + 2e-6 * np.random.default_rng(100 + seed).standard_normal(300))
+        learned_noise.append(samples_held(learned(2e-6, seed=seed), ys))
+        own_spread.append(samples_held(held(), ys))
+    assert None not in learned_noise and None not in own_spread
+    assert np.median(learned_noise) == 6 and np.median(own_spread) == 8

@@ -1,7 +1,7 @@
 """Random cases of issue 11's class (benchmarks/grid_stick_slip_random.py): the draw stays inside the
 class the issue defines, and a fast subset, real FMU and real solver, keeps the class's pass rates
-(session 7: friction known 86.9 % of 450 runs, 37 of this subset's 40 (36 in session 6); friction off
-the model 28.0 % of 450, 11 of this subset's 30 (10)). The thresholds allow one run less."""
+(session 7: friction known 86.4 % of 450 runs, 38 of this subset's 40 (36 in session 6); friction off
+the model 27.8 % of 450, 11 of this subset's 30 (10)). The thresholds allow a run or two less."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def test_the_friction_known_class_keeps_its_pass_rate() -> None:
     runs = [o for per_case in evaluate(cases(40, "known"), seeds=1) for o in per_case]
     assert sum(o.rms_ok for o in runs) == len(runs)
     assert sum(o.arrival_ok for o in runs) == len(runs)
-    assert sum(o.ok for o in runs) >= 36  # 37 measured: settling after the arrival is what misses
+    assert sum(o.ok for o in runs) >= 36  # 38 measured: settling after the arrival is what misses
 
 
 def test_the_class_with_friction_off_the_model_keeps_its_pass_rate() -> None:

@@ -129,7 +129,7 @@ typedef struct {
 
 typedef struct {
     int holding, count, noise_count;
-    double first, sum, sum_sq, level, direction, known, last_input, noise_std;
+    double first, sum, sum_sq, last0, last1, d2_sum, d2_sum_sq, level, direction, known, last_input, noise_std;
     landing_state land;
 } friction_state;
 
@@ -250,6 +250,7 @@ static void start_hold(friction_state *f) {
     f->holding = 1;
     f->first = f->sum = f->sum_sq = 0.0;
     f->count = 0;
+    f->last0 = f->last1 = f->d2_sum = f->d2_sum_sq = 0.0;
 }
 
 static int all_finite(const double *x, int n) {
@@ -354,22 +355,30 @@ static double hold_band(const friction_state *f) {
 }
 
 static int hold_broken(friction_state *f, double y, double y_ref) {
-    double dy, mean, variance, off, noise;
-    int n;
+    double dy, d2, spread, mean, variance, off, noise;
+    int n, m;
     if (f->count == 0) f->first = y;
     dy = y - f->first;
     f->count += 1;
     f->sum += dy;
     f->sum_sq += dy * dy;
     n = f->count;
+    if (n >= 3) { /* the second difference: white noise gives it 6 sigma^2, a constant acceleration nothing */
+        d2 = dy - 2.0 * f->last0 + f->last1;
+        f->d2_sum += d2;
+        f->d2_sum_sq += d2 * d2;
+    }
+    f->last1 = f->last0, f->last0 = dy;
+    noise = f->noise_std; /* from before this sample */
+    if (n >= (int)EOMPC_NOISE_SAMPLES && n > f->noise_count) {
+        m = n - 2;
+        spread = (f->d2_sum_sq - f->d2_sum * f->d2_sum / m) / (m - 1);
+        f->noise_std = sqrt((spread > 0.0 ? spread : 0.0) / 6.0), f->noise_count = n;
+    }
     if (n < (int)EOMPC_MIN_HOLD_SAMPLES) return 0;
     mean = f->sum / n;
     variance = f->sum_sq / n - mean * mean;
     if (variance < 0.0) variance = 0.0;
-    noise = f->noise_std; /* from before this sample */
-    if (n >= (int)EOMPC_NOISE_SAMPLES && n > f->noise_count) {
-        f->noise_std = sqrt(variance * n / (n - 1)), f->noise_count = n;
-    }
     off = fabs(y_ref - f->first - mean);
     if (noise > 0.0) return off > hold_band(f) && off > EOMPC_KNOWN_SIGNIFICANCE * noise / sqrt((double)n);
     return off > hold_band(f) && off > EOMPC_SIGNIFICANCE * sqrt(variance / (n - 1));
