@@ -9,9 +9,11 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from recorder_files import rerun_accepts, rerun_cli
 
@@ -19,6 +21,19 @@ from cosim.recorders import read_mcap, read_rrd
 
 REPO = Path(__file__).resolve().parents[2]
 LONG = ("--set", "duration=600")  # stopped after some seconds of progress, long before its end
+
+
+def mounted_tmpfs(folder: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of `size` (mount's syntax: 2m, 184k) at `folder`, unmounted after; skips the test where
+    it cannot be mounted (mounting needs root, as in CI). For a fixture: `yield from`."""
+    folder.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a {size} tmpfs here (needs root): {mounted.stderr.decode().strip()}")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)
 
 
 class Cosim:

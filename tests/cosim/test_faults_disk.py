@@ -8,24 +8,15 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
 
 import pytest
-from faults import LONG, Cosim, checkers_pass, logs, one_error_line, read_both
+from faults import LONG, Cosim, checkers_pass, logs, mounted_tmpfs, one_error_line, read_both
 from recorder_files import rerun_accepts
 
 
 @pytest.fixture
 def small_disk(tmp_path):
-    folder = tmp_path / "disk"
-    folder.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(folder)], capture_output=True)
-    if mounted.returncode != 0:
-        pytest.skip(f"cannot mount a 2 MB tmpfs here (needs root): {mounted.stderr.decode().strip()}")
-    try:
-        yield folder
-    finally:
-        subprocess.run(["umount", str(folder)], check=True)
+    yield from mounted_tmpfs(tmp_path / "disk", "2m")
 
 
 def test_a_disk_that_fills_up_mid_run(tmp_path, small_disk):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import synthetic_info, synthetic_run
-from faults import Cosim, logs, one_error_line, read_both
+from faults import Cosim, logs, mounted_tmpfs, one_error_line, read_both
 from recorder_files import rerun_accepts
 
 from cosim.recorders import RecorderError, RerunRecorder, read_mcap, read_rrd, rrd_sink
@@ -209,28 +209,16 @@ def _close(recorder: RerunRecorder, raised: list[Exception]) -> None:
         raised.append(exc)
 
 
-def _mounted(folder: Path, size: str):
-    """A tmpfs of `size` at `folder` (mounting needs root, as in CI), unmounted after."""
-    folder.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)], capture_output=True)
-    if mounted.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root): {mounted.stderr.decode().strip()}")
-    try:
-        yield folder
-    finally:
-        subprocess.run(["umount", str(folder)], check=True)
-
-
 @pytest.fixture
 def tiny_disk(tmp_path):
     """184 KB: the .rrd of a default run (203 KB before its footer) does not fit."""
-    yield from _mounted(tmp_path / "tiny", "184k")
+    yield from mounted_tmpfs(tmp_path / "tiny", "184k")
 
 
 @pytest.fixture
 def small_disk(tmp_path):
     """500 KB: a default run's logs fit (.rrd 203 KB, .mcap 101 KB), not its .rrd written again (266 KB)."""
-    yield from _mounted(tmp_path / "small", "500k")
+    yield from mounted_tmpfs(tmp_path / "small", "500k")
 
 
 def test_a_rerun_log_on_a_disk_that_fills_up(tmp_path, tiny_disk):
