@@ -21,11 +21,13 @@ from it (cogging, a Coulomb level off the model's). Then the current applied for
     u = (w - h v^) / (1 + g)
 
 so that the plant with the correction behaves as the model the planner plans with (w is what the
-estimator and the planner see as the input), while the move is active (K* > 0): after the arrival
-static friction, not the model, decides what the current does, and h v^ would only turn the
-velocity estimate's noise into current (measured on the motor with 10 noise seeds: corrected after
-the arrival too, a 0.05 m move hunted at 8.9 um RMS; corrected while moving only, 0.9 um). On the
-nominal plant g = h = 0 and nothing changes; g and h are kept inside a trust range.
+estimator and the planner see as the input), while the move is active (K* > 0). After the arrival
+only the gain is corrected, u = w / (1 + g): at rest h v^ would only turn the velocity estimate's
+noise into current (measured on the motor with 10 noise seeds: h v^ corrected after the arrival too,
+a 0.05 m move hunted at 8.9 um RMS; while moving only, 0.9 um), while without the gain the current
+that breaks a carriage away from rest would be in the model's units, not the plant's
+(:mod:`controller.friction`, "the arrival"). On the nominal plant g = h = 0 and nothing changes; g and h
+are kept inside a trust range.
 """
 
 from __future__ import annotations
@@ -46,10 +48,15 @@ _DAMPING_RANGE = 1.0
 _NOISE_VARIANCE = 1.0
 """Variance [A^2] given to what the fit does not explain (cogging, friction off its model, noise).
 Large on purpose: against the prior (0.5 on g) it makes the fit cautious, most of the way to the
-plant's error within one move but never a jump. On the stick-slip motor a fit 25 to 400 times
-surer (0.25 .. 0.0025 A^2) followed cogging and stick-slip and hunted after the arrival (mass 6 kg:
-5-7 um RMS instead of 0.24 um, benchmarks/grid_stick_slip.py); on the exact structure it finds
-g and h to 1 % (tests/controller/test_adaptation.py)."""
+plant's error within one move but never a jump. The gain it finds is rough: its error at the end of
+a move is 0.12 RMS over the issue-11 class at random (benchmarks/grid_stick_slip_random.py), as large
+as the gain error itself, and better on long moves (correlation 0.50 above 1 cm). A surer fit does
+not find it better: 0.3 A^2 gave 0.13 RMS, met 0.7 points more of the class (2700 runs) but put the
+0.05 m grid move 7.1 um off at the arrival instead of 2.7 um and settled it 0.41 s after the arrival
+instead of 0.19 s (seeds 1-10); fits of 0.25 .. 0.0025 A^2, when the correction still acted after
+the arrival, followed cogging and stick-slip and hunted (mass 6 kg: 5-7 um RMS instead of 0.24 um,
+benchmarks/grid_stick_slip.py). On the exact structure it finds g and h to 1 % with 0.0025 A^2
+(tests/controller/test_adaptation.py)."""
 
 _OFFSET_PRIOR = 50.0
 """Initial standard deviation of c [A]: uninformative, so that a constant (a friction step at the
@@ -138,11 +145,19 @@ class Adaptation:
         self.theta = [th[i] + k[i] * err for i in range(3)]
         self._P = [[P[i][j] - k[i] * Pp[j] for j in range(3)] for i in range(3)]
 
+    def gain(self) -> float:
+        """The fitted gain error g, inside its trust range."""
+        return min(max(self.theta[0], self.gain_range[0]), self.gain_range[1])
+
     def correct(self, w: float, v_hat: float) -> float:
         """The current that makes the plant behave as the model under the planner's input w (inside the bounds)."""
-        g = min(max(self.theta[0], self.gain_range[0]), self.gain_range[1])
         h = min(max(self.theta[1], -self.damping_limit), self.damping_limit)
-        u = (w - h * v_hat) / (1.0 + g)
+        u = (w - h * v_hat) / (1.0 + self.gain())
+        return min(max(u, self.u_range[0]), self.u_range[1])
+
+    def correct_gain(self, w: float) -> float:
+        """After the arrival: the gain correction alone, w / (1 + g) (inside the bounds)."""
+        u = w / (1.0 + self.gain())
         return min(max(u, self.u_range[0]), self.u_range[1])
 
     def record(self, u: float, v_hat: float, w: float) -> None:

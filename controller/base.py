@@ -238,6 +238,9 @@ class Controller:
                 adaptation.restart_filters(float(x_hat[n]))
             elif reference.k_star > 0:
                 adaptation.update(float(x_hat[n]))
+            elif self._k_prev > 0 and friction is not None:  # arrived: the friction in the model's units
+                friction.arrive(adaptation.gain(), x_hat)
+                sample[n] = x_hat[n]
             self._k_prev = reference.k_star
         u_hold = None
         if friction is not None:
@@ -261,6 +264,7 @@ class Controller:
                 u = np.full(1, applied)
             else:
                 adaptation.pause()
+                u = np.full(1, adaptation.correct_gain(float(u[0])))  # a current of the plant
         u_ref = self._input_target @ sample
         n_inputs = self._n_inputs
         elapsed = time.perf_counter() - t0

@@ -42,6 +42,16 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   rests within one noise standard deviation of the set point pushes it out more often than in. With
   2 um noise the issue-11 class at random (benchmarks/grid_stick_slip_random.py, 6 seeds) met every
   target in 55 % of the runs with the 1 um band and the 5-standard-error test, 69 % with these.
+- **the arrival** (with the adaptation, :mod:`controller.adaptation`): the Coulomb level and the
+  static band are currents of the plant, while the planner and the estimator work in the model's
+  units, in which the plant's current counts 1 + g times (g the fitted gain error). While moving that
+  difference, -g Fc s, is constant and d^ takes it. From the arrival on, the level is Fc (1 + g) in
+  the model's units, d^ gives up -g Fc s (:meth:`FrictionModel.arrive`) and the current applied is
+  w / (1 + g), so the current that breaks the carriage away from rest is Fc - cog(x) of the plant, not
+  of the model: with a mass 17 % above the plant's default, a carriage stuck 3 um short was pushed
+  with 0.15 A for 0.23 s before it broke away (d^ 0.05 A too high), and is now corrected at the first
+  sample. On the robustness grid (seeds 1-10) the seeds settling later than 0.2 s after the arrival
+  went from 77 to 66 of 240 (README, "From the arrival the friction is in the plant's units").
 - **landing** (opt-in, ``friction_landing``; :mod:`controller.landing`): after the arrival, a carriage
   that breaks away from rest (its measurement jumps) is landed on the set point from the motion
   instead of being corrected by the plan, and then held.
@@ -131,12 +141,14 @@ class FrictionModel:
         self.noise_std = 0.0
         """The measurement noise's standard deviation seen at rest (0: not yet known)."""
         self._noise_count = 0  # the samples it is from (the longest hold so far)
+        self.scale = 1.0
+        """The plant's current in the model's units, 1 + g, from the arrival on (1 while a move is active)."""
 
     def reset(self) -> None:
         """At rest, held (the start of a run)."""
         self._start_hold()
         self.level, self.direction, self.known, self.last_input = self.coulomb, 0.0, 0.0, 0.0
-        self.noise_std, self._noise_count = 0.0, 0
+        self.noise_std, self._noise_count, self.scale = 0.0, 0, 1.0
         if self.landing is not None:
             self.landing.reset()
 
@@ -172,6 +184,12 @@ class FrictionModel:
         """The hold band: ``hold_band``, or the noise's standard deviation when that is wider."""
         return max(self.hold_band, _NOISE_BANDS * self.noise_std)
 
+    def arrive(self, gain: float, x_hat: NDArray[np.float64]) -> None:
+        """The first sample after a move, with the fitted gain error ``gain``: the level in the model's
+        units, and d^ (in ``x_hat``) without the -g Fc s it took while moving."""
+        self.scale = 1.0 + gain
+        x_hat[self._d_index] += gain * self.coulomb * self.direction
+
     def _start_hold(self) -> None:
         self.holding = True
         self._first = self._sum = self._sum_sq = 0.0
@@ -187,6 +205,8 @@ class FrictionModel:
         y_hat, speed = (self._rows @ x_hat).tolist()
         d_hat = float(x_hat[self._d_index])
         error = y_ref - y_hat
+        if k_star > 0:
+            self.scale = 1.0
         landing = self.landing
         if landing is not None:
             if k_star > 0:
@@ -201,7 +221,7 @@ class FrictionModel:
                     return self.known, u
         self._update_hold(error, speed, y, y_ref, k_star)
         if self.holding:
-            half = 0.5 * self.coulomb
+            half = 0.5 * self.coulomb * self.scale
             u_hold = min(max(0.0, -d_hat - half), -d_hat + half)
             self.known = -(u_hold + d_hat)
             return self.known, u_hold
@@ -213,7 +233,7 @@ class FrictionModel:
             self.level = max(_DECAY * self.level, self.floor * self.coulomb)
         if moving:
             self.direction = direction
-        self.known = -(self.level if moving or self.rest_decay else self.coulomb) * direction
+        self.known = -(self.level if moving or self.rest_decay else self.coulomb) * direction * self.scale
         return self.known, None
 
     def _update_hold(self, error: float, speed: float, y: float, y_ref: float, k_star: int) -> None:

@@ -115,3 +115,37 @@ def test_adaptation_needs_no_delay_and_a_bool() -> None:
         ctl.make_controller("offset-free-eompc", MODEL, ctl.ControllerSettings(adaptation=True, input_delay=1))
     with pytest.raises(ctl.SettingsError, match=r"^adaptation: expected true or false but found 1"):
         ctl.ControllerSettings(adaptation=1)  # type: ignore[arg-type]
+
+
+def test_after_the_arrival_only_the_gain_is_corrected() -> None:
+    """Gain error 0.25 and damping error 1.5: while moving the current is (w - h v^) / (1 + g), after
+    the arrival w / (1 + g), w the planner's input (1e-12 A)."""
+    settings = ctl.ControllerSettings(n_min=3, n_min_moving=2, adaptation=True)
+    ctrl = ctl.make_controller("offset-free-eompc", MODEL, settings)
+    assert ctrl.adaptation is not None
+    x, y, after = np.zeros(MODEL.n), 0.0, 0
+    ctrl.reset([0.0])
+    for k in range(160):
+        step = ctrl.step([y], ctl.Reference(np.array([0.2 if k >= 40 else 0.0]), min(60, max(0, 100 - k))))
+        u, w = float(step.u[0]), float(step.u_plan[0, 0])
+        if step.k_star == 0 and k > 100:
+            assert u == pytest.approx(w / (1.0 + ctrl.adaptation.gain()), rel=0, abs=1e-12)
+            after += 1
+        x = MODEL.A @ x + MODEL.B[:, 0] * (1.25 * u + 1.5 * _velocity(x))
+        y = float((MODEL.C @ x)[0])
+    assert after == 59 and ctrl.adaptation.gain() > 0.1
+
+
+def test_with_a_heavier_carriage_the_correction_from_rest_is_in_the_plants_current() -> None:
+    """Mass 6 kg (the grid case, 20 % above the plant's default), noise seeds 1-10: d^ leaves the move
+    with the friction's -g Fc in it, in the model's units, so read as a current of the plant it was too
+    high at rest; a carriage stopped off target was pushed too weakly and crept. Settled within 0.2 s
+    after the arrival on 4 of the 10 seeds before FrictionModel.arrive and Adaptation.correct_gain, on 9
+    with them (measured; the worst 0.22 s, 0.29 s before)."""
+    settled = 0
+    for seed in range(1, 11):
+        summary = master.run(scenario.load("motor", ["plant.parameters.mass=6", f"noise.seed={seed}"]), logs=[]).summary
+        move = summary.moves[0]
+        assert summary.rms_error_true_m <= 1.5e-6
+        settled += move.settling_time_s is not None and move.settling_time_s - move.motion_time_s <= 0.2
+    assert settled >= 8

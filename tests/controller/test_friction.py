@@ -132,3 +132,23 @@ def test_with_the_noise_known_a_carriage_off_target_is_seen_sooner():
         own_spread.append(samples_held(held(), ys))
     assert None not in learned_noise and None not in own_spread
     assert np.median(learned_noise) == 6 and np.median(own_spread) == 8
+
+
+def test_from_the_arrival_the_friction_is_in_the_models_units():
+    """Gain error g = -0.2 after a move in +: d^ gives up the -g Fc it took while moving, the level
+    from rest and the hold's band count 1 + g times, and a new move restores the plant's units."""
+    model = FrictionModel(0.3, 1e-6, 1e-3, ROWS)
+    model.reset()
+    x = np.array([0.0, 0.05, 0.1])
+    model.disturbance(x, 0.0, 0.2, 10)  # moving in +: the direction of the last motion
+    x_hat = np.array([0.2 - 10e-6, 0.0, 0.1])
+    model.arrive(-0.2, x_hat)
+    assert x_hat[2] == pytest.approx(0.1 - 0.2 * 0.3 * 1.0, abs=1e-15)
+    known, u_hold = model.disturbance(x_hat, 0.2 - 10e-6, 0.2, 0)  # 10 um short, at rest: not held
+    assert u_hold is None and known == pytest.approx(-0.3 * 0.8, abs=1e-15)
+    rest = at_rest(0.2, -0.2)
+    model._start_hold()
+    known, u_hold = model.disturbance(rest, 0.2, 0.2, 0)
+    assert u_hold == pytest.approx(0.2 - 0.5 * 0.3 * 0.8, abs=1e-15)  # clip(0, -d^ - Fc (1 + g) / 2, ...)
+    known, u_hold = model.disturbance(x, 0.0, 0.4, 10)
+    assert model.scale == 1.0 and known == pytest.approx(-0.3, abs=1e-15)

@@ -79,25 +79,27 @@ def test_the_default_builds_no_landing():
 
 
 def test_a_breakaway_above_the_coulomb_level_is_landed():
-    """Breakaway 0.36 A (1.2 Fc), seed 1: the planner's correction settles 0.33 s after the arrival, the
-    landing 0.05 s (over seeds 1-10 both meet the targets on 4: the landing is opt-in)."""
+    """Breakaway 0.36 A (1.2 Fc), seed 1: the planner's correction settles 0.95 s after the arrival, the
+    landing 0.05 s (over seeds 1-10 the planner settles within 0.2 s on 8, the landing on 7: it is
+    opt-in)."""
     off, on = Worst(), Worst()
     off.add(LISTED["breakaway 0.36 A"], 1)
     on.add([*LISTED["breakaway 0.36 A"], ON], 1)
     assert on.ok() and on.settle is not None and on.settle <= 0.1
-    assert off.settle is not None and off.settle > 0.2
+    assert off.settle is None or off.settle > 0.2
 
 
 def test_a_coulomb_level_below_the_modelled_one_cycles_less():
     """Coulomb 0.21 A against Fc^ = 0.30 A: a 20-26 um limit cycle on every seed 1-10 without the landing,
-    at most 1.5 um RMS on 7 of them with it."""
+    at most 1.5 um RMS on 6 of them with it (7 before the friction moved to the plant's units at the
+    arrival, session 8)."""
     off, below = Worst(), 0
     off.add(FULL["Coulomb 0.21 A"], 1)
     for seed in range(1, 11):
         on = Worst()
         on.add([*FULL["Coulomb 0.21 A"], ON], seed)
         below += on.rms <= 1.5e-6
-    assert off.rms > 15e-6 and below >= 7
+    assert off.rms > 15e-6 and below >= 6
 
 
 def test_the_c_step_lands_as_python_does(tmp_path):

@@ -265,14 +265,22 @@ def test_paper_in_libcosim_equals_cosim_run_applying_u_one_sample_late(noisy_pap
     assert np.ptp(noisy_paper_run.position) > 0.19  # it moved
 
 
-@pytest.mark.parametrize(("name", "kind"), [("motor", "offset-free-eompc"), ("paper", "eompc")])
+# The motor's default loop applied one sample late without the controller knowing hunts at +-3 A
+# through stick-slip (2 mm RMS); that grows the two paths' 1e-12 A rounding differences chaotically
+# (1.3e-9 m seen), so there the controller knows the delay (input_delay = 1, without the adaptation).
+DELAY_KNOWN = ("controller.input_delay=1", *UNADAPTED)
+
+
+@pytest.mark.parametrize(
+    ("name", "kind", "overrides"), [("motor", "offset-free-eompc", DELAY_KNOWN), ("paper", "eompc", ())]
+)
 def test_in_libcosim_equals_cosim_run_applying_u_one_sample_late(
-    name: str, kind: str, plant_fmu: Path, tmp_path: Path
+    name: str, kind: str, overrides: tuple[str, ...], plant_fmu: Path, tmp_path: Path
 ) -> None:
     """The Python controller as an FMU, noiseless."""
     _libcosimpy()
-    controller = build_python_controller(tmp_path, name, (), kind)
-    scenario = sc.load(name, [*NO_HOLD, *NOISELESS, f"controller.kind={kind}"])
+    controller = build_python_controller(tmp_path, name, overrides, kind)
+    scenario = sc.load(name, [*NO_HOLD, *NOISELESS, f"controller.kind={kind}", *overrides])
     run = run_ssp(write_ssp(plant_fmu, controller, scenario, tmp_path / f"{name}.ssp"), isolated=False)
     arrays, computed = cosim_run(scenario, one_sample_late=True)
     _check_equal(run, arrays, computed, CURRENT_TOL)

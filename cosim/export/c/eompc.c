@@ -130,6 +130,7 @@ typedef struct {
 typedef struct {
     int holding, count, noise_count;
     double first, sum, sum_sq, last0, last1, d2_sum, d2_sum_sq, level, direction, known, last_input, noise_std;
+    double scale; /* the plant's current in the model's units, 1 + g, from the arrival on (FrictionModel.arrive) */
     landing_state land;
 } friction_state;
 
@@ -273,7 +274,7 @@ int eompc_reset(eompc_controller *c, const double *y0) {
     c->plan_n = NMAX < EOMPC_N_MIN_SETTLE ? NMAX : EOMPC_N_MIN_SETTLE, c->plan_kind = 0;
     start_hold(&c->fr);
     c->fr.level = EOMPC_COULOMB, c->fr.direction = 0.0, c->fr.known = 0.0, c->fr.last_input = 0.0;
-    c->fr.noise_std = 0.0, c->fr.noise_count = 0;
+    c->fr.noise_std = 0.0, c->fr.noise_count = 0, c->fr.scale = 1.0;
     memset(&c->fr.land, 0, sizeof(c->fr.land)); /* Landing.reset */
     adapt_reset(&c->ad);
     return 0;
@@ -335,11 +336,13 @@ static void adapt_update(adaptation_state *a, double d_hat) {
 
 static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
+/* The fitted gain error inside its trust range (gain). */
+static double adapt_gain(const adaptation_state *a) { return clip(a->theta[0], EOMPC_ADAPT_GAIN_LO, EOMPC_ADAPT_GAIN_HI); }
+
 /* The current that makes the plant behave as the model under the planner's input w (correct). */
 static double adapt_correct(const adaptation_state *a, double w, double v_hat) {
-    const double g = clip(a->theta[0], EOMPC_ADAPT_GAIN_LO, EOMPC_ADAPT_GAIN_HI);
     const double h = clip(a->theta[1], -EOMPC_ADAPT_DAMPING_LIMIT, EOMPC_ADAPT_DAMPING_LIMIT);
-    return (w - h * v_hat) / (1.0 + g);
+    return (w - h * v_hat) / (1.0 + adapt_gain(a));
 }
 #endif
 
@@ -477,6 +480,7 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
     const double d_hat = x_hat[NA - 1], error = y_ref - y_hat;
     double direction, half;
     int moving;
+    if (k_star > 0) f->scale = 1.0;
 #if EOMPC_LANDING
     double acting, u;
     int landed;
@@ -496,7 +500,7 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
         hold_broken(f, y, y_ref);
     }
     if (f->holding) {
-        half = 0.5 * EOMPC_COULOMB;
+        half = 0.5 * EOMPC_COULOMB * f->scale;
         *u_hold = -d_hat - half > 0.0 ? -d_hat - half : 0.0;
         if (-d_hat + half < *u_hold) *u_hold = -d_hat + half;
         f->known = -(*u_hold + d_hat);
@@ -512,7 +516,7 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
         if (f->level < EOMPC_FLOOR * EOMPC_COULOMB) f->level = EOMPC_FLOOR * EOMPC_COULOMB;
     }
     if (moving) f->direction = direction;
-    f->known = -(moving || EOMPC_REST_DECAY ? f->level : EOMPC_COULOMB) * direction;
+    f->known = -(moving || EOMPC_REST_DECAY ? f->level : EOMPC_COULOMB) * direction * f->scale;
     *hold = 0;
     return f->known;
 }
@@ -744,6 +748,14 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
         adapt_restart(&c->ad, x_hat[EOMPC_NX]);
     else if (k_star > 0)
         adapt_update(&c->ad, x_hat[EOMPC_NX]);
+#if EOMPC_FRICTION
+    else if (c->ad.k_prev > 0) { /* arrived: the friction in the model's units (FrictionModel.arrive) */
+        const double g = adapt_gain(&c->ad);
+        c->fr.scale = 1.0 + g;
+        x_hat[EOMPC_NX] += g * EOMPC_COULOMB * c->fr.direction;
+        c->sample[EOMPC_NX] = x_hat[EOMPC_NX];
+    }
+#endif
     c->ad.k_prev = k_star;
 #endif
     memcpy(v, c->sample, sizeof(v));
@@ -759,8 +771,9 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
     for (i = 0; i < EOMPC_M; ++i) c->sample[SL_U + i] = u[i];
     for (i = 0; i < EOMPC_M; ++i) out->u[i] = u[i], out->u_ref[i] = dot(eompc_input_target + i * NV, c->sample, NV);
 #if EOMPC_ADAPTATION
-    if (hold || k_star == 0) {
+    if (hold || k_star == 0) { /* after the arrival: the gain correction alone, a current of the plant */
         c->ad.has_last = 0;
+        out->u[0] = clip(u[0] / (1.0 + adapt_gain(&c->ad)), EOMPC_ADAPT_U_LO, EOMPC_ADAPT_U_HI);
     } else { /* moving: the planner's input w stays in the sample (the model's input), the plant gets the correction */
         const double w = u[0], v_hat = dot(eompc_adapt_velocity, x_hat, NA);
         const double applied = clip(adapt_correct(&c->ad, w, v_hat), EOMPC_ADAPT_U_LO, EOMPC_ADAPT_U_HI);
