@@ -103,6 +103,21 @@ def deferred() -> Iterator[Deferred]:
         yield note
 
 
+@contextmanager
+def after_imports() -> Iterator[None]:
+    """Stop signals noted for the duration and raised as `Interrupted` at its end: for the imports of
+    numpy, scipy, fmpy and the rest, whose import-time code is not written for a KeyboardInterrupt.
+    Measured under load with SIGINT at random moments of `cosim run` (about 1 in 100 runs each): one
+    landed in scipy's pybind11 module half registered (an ImportError and a traceback, exit 1), one in
+    a callback of importlib's module locks (printed as ignored, and the run went on to exit 0), one was
+    lost inside a register() at import (exit 0, nothing said). An import is not cut short; it takes
+    about a second."""
+    with deferred() as note:
+        yield
+    if note.signum is not None:
+        raise Interrupted(note.signum)
+
+
 class StopRequest:
     """A stop signal (SIGINT, SIGTERM, SIGHUP) becomes a request that the loop honours between samples,
     so that no recorder is cut off in the middle of writing a batch; a second one interrupts at once,

@@ -118,6 +118,10 @@ def _fork_and_wait(prepared: master.Prepared, workdir: str, progress: master.Pro
         if kind == "error":
             raise value
         outcome: master.Outcome = value
+        if stops and outcome.signum is None:
+            # passed on after the child had sent its outcome and exited (a zombie takes the signal and
+            # loses it): as a stop that arrives while a complete run is finalised (master._execute)
+            raise interrupts.Interrupted(stops[0])
         return outcome
     return _crashed(prepared, _status(pid), time.perf_counter() - start, stops)
 

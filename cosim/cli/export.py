@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from cosim import interrupts
 from cosim.cli.common import UsageFailure, load_scenario
 from cosim.scenario import KINDS, Scenario
 
@@ -93,8 +94,9 @@ def export(
       cosim export paper --ssp
       cosim export --model my_axis.toml --ssp --plant-fmu my_axis.fmu --input i_q --output x_load
     """
-    from cosim.export.fmu import build_controller_fmu
-    from cosim.export.generate import export_c
+    with interrupts.after_imports():
+        from cosim.export.fmu import build_controller_fmu
+        from cosim.export.generate import export_c
     from cosim.scenario import ScenarioError
 
     plant = PlantChoice(fmu, input_name, output_name)
@@ -146,10 +148,11 @@ def _write_system(
     scenario: str, kind: str, sets: tuple[str, ...], model_file: Path | None, plant_choice: PlantChoice, folder: Path
 ) -> None:
     """The SSP system of the scenario: its plant (FMI 2.0) and a controller FMU for a parallel master."""
-    from cosim.export.fmu import build_controller_fmu
-    from cosim.export.generate import export_c
-    from cosim.export.ssp import write_ssp
-    from cosim.master import plant_path
+    with interrupts.after_imports():
+        from cosim.export.fmu import build_controller_fmu
+        from cosim.export.generate import export_c
+        from cosim.export.ssp import write_ssp
+        from cosim.master import plant_path
 
     fmu = plant_choice.fmu
     if any(item.split("=", 1)[0].endswith("input_delay") for item in sets):

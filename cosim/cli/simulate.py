@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from cosim import interrupts
 from cosim.actuation import MAX_DELAY
 from cosim.cli.common import UsageFailure, load_scenario, progress_bar, progress_enabled
 from cosim.outputs import check_run_logs, log_out, writable_folder
@@ -145,8 +146,9 @@ def run(
       cosim run paper --live --realtime   # watch it at real time
       cosim run paper --controller-fmu export/paper_offset-free-eompc.fmu
     """
-    from cosim.fmu import map_variables
-    from cosim.master import run as run_scenario
+    with interrupts.after_imports():
+        from cosim.fmu import map_variables
+        from cosim.master import run as run_scenario
 
     s = map_variables(
         load_scenario(scenario, sets, model_file, fmu),
@@ -221,7 +223,8 @@ def compare(scenario: str, sets: tuple[str, ...], out: Path | None, no_logs: boo
       cosim compare motor --out logs/motor-comparison
       cosim compare --json
     """
-    from cosim.compare import compare as run_compare
+    with interrupts.after_imports():
+        from cosim.compare import compare as run_compare
 
     s = load_scenario(scenario, sets)
     writable_folder(out if out is not None else Path(s.logs.dir), "--out" if out is not None else "logs.dir")
@@ -281,8 +284,9 @@ def sweep(
       cosim sweep motor --vary plant.parameters.mass=4.5,5,5.5 --seeds 10 --workers 2
       cosim sweep paper --vary noise.std=0.5e-6,2e-6 --scheduler tcp://127.0.0.1:8786
     """
-    from cosim.sweep import RunsFailed
-    from cosim.sweep import sweep as run_sweep
+    with interrupts.after_imports():
+        from cosim.sweep import RunsFailed
+        from cosim.sweep import sweep as run_sweep
 
     announce_build(load_scenario(scenario, sets))  # the base scenario's plant (the workers would build it quietly)
     with progress_bar("sweep", progress_enabled(json_out), failures=True) as update:

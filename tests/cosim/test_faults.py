@@ -9,6 +9,8 @@ fixed sleep alone.
 
 from __future__ import annotations
 
+import json
+import os
 import signal
 import subprocess
 import sys
@@ -18,6 +20,7 @@ import psutil
 import pytest
 from faults import LONG, Cosim, checkers_pass, checkers_refuse, logs, read_both, stopped_cleanly, wait_mid_run
 
+from cosim import interrupts, master, scenario
 from cosim.recorders import read_mcap_summary, read_rrd_summary
 
 
@@ -137,6 +140,67 @@ def test_ctrl_c_while_python_imports_is_one_line(cosim):
         )
         assert len(err.strip().splitlines()) == 1, err
     assert cosim.tmp_left() == []
+
+
+def test_the_console_script_loads_nothing_new_before_it_handles_stop_signals():
+    """Until cosim.entry.main installs the handlers, a stop signal is Python's own KeyboardInterrupt,
+    with a traceback: the script's imports (cosim, cosim.entry) load no module the interpreter had not
+    (`typing` took 6.9 ms of that window; a SIGINT 0.06 s after the start under load landed in it)."""
+    script = "import sys; before = set(sys.modules); import cosim.entry; print(*sorted(set(sys.modules) - before))"
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["cosim", "cosim.entry"]
+
+
+def test_a_stop_during_the_commands_imports_is_raised_once_they_are_done(tmp_path, monkeypatch):
+    """The commands import numpy, scipy and fmpy inside interrupts.after_imports(): a SIGINT in the
+    middle of an import does not land in the imported module's code, which finishes, and is raised
+    as Interrupted at the end of the block."""
+    module = "import os, signal\nos.kill(os.getpid(), signal.SIGINT)\nafter = [n * n for n in range(1000)]\n"
+    (tmp_path / "signalled_while_imported.py").write_text(module, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    previous = {signum: signal.getsignal(signum) for signum in interrupts.STOP_SIGNALS}
+    interrupts.install()
+    try:
+        with pytest.raises(interrupts.Interrupted) as stopped, interrupts.after_imports():
+            import signalled_while_imported  # noqa: F401
+        assert stopped.value.signum == signal.SIGINT
+        assert len(sys.modules["signalled_while_imported"].after) == 1000  # the module ran to its end
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        sys.modules.pop("signalled_while_imported", None)
+
+
+def test_a_stop_that_reaches_the_supervisor_as_the_run_ends_still_stops_it(tmp_path):
+    """Ctrl-C just as an isolated run ends: the supervisor passes it on to a child that has written
+    its outcome and exited (a zombie, which takes the signal and loses it), so the run came back as
+    complete: exit 0, nothing said (test_ctrl_c_while_python_imports_is_one_line saw it once under
+    load). It is now honoured as a stop that arrives while a complete run is finalised in one
+    process: Interrupted (exit 130), the logs complete."""
+    me, sent = psutil.Process(), []
+    others = {c.pid for c in me.children()}  # the session's other processes (viewers, servers)
+
+    def progress(done: int, steps: int) -> None:  # in the supervisor's loop, which passes stops on
+        if done < steps or sent:
+            return
+        deadline = time.monotonic() + 60
+        while True:
+            run = [c for c in me.children() if c.pid not in others]  # the run's child
+            if run and all(c.status() == psutil.STATUS_ZOMBIE for c in run):
+                break
+            assert time.monotonic() < deadline, "the child did not exit"
+            time.sleep(0.001)
+        sent.append(signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(interrupts.Interrupted) as stopped:
+        master.run(scenario.load("motor"), logs=["mcap"], out=tmp_path / "run", isolated=True, progress=progress)
+    assert sent and stopped.value.signum == signal.SIGINT
+    summary = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))
+    assert summary["status"] == "ok"
+    logged = read_mcap_summary(tmp_path / "run.mcap")
+    assert logged is not None and logged["error"] is None and logged["samples"] == 250
 
 
 def test_logs_that_cannot_be_opened_after_the_fmu_was_extracted_leave_nothing(cosim):
