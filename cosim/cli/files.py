@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from cosim import interrupts
 from cosim.cli.common import UsageFailure
 
 
@@ -23,7 +24,8 @@ def view(log: Path, web: bool, port: int) -> None:
       cosim view logs/motor-offset-free-eompc-20261213-101500-000.rrd
       cosim view run.rrd --web --port 9090
     """
-    from cosim import viewer
+    with interrupts.after_imports():
+        from cosim import viewer
 
     if not log.exists():
         raise UsageFailure(f"recording {str(log)!r} does not exist")

@@ -8,6 +8,7 @@ from typing import Any
 
 import click
 
+from cosim import interrupts
 from cosim.cli.common import UsageFailure, assignments, progress_bar, progress_enabled
 from cosim.outputs import writable_file, writable_folder
 
@@ -156,8 +157,9 @@ def identify(
       cosim identify flexible_axis.fmu --input motor_current --output load_position \\
           --order 4 --clock 0.02 --amplitude 0.75
     """
-    from cosim import identify as idm
-    from cosim.fmu import Mapping
+    with interrupts.after_imports():
+        from cosim import identify as idm
+        from cosim.fmu import Mapping
 
     target = writable_file(out or Path(f"{Path(fmu).stem}.model.toml"), "-o")
     parameters = assignments(sets)

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from cosim import interrupts
+
 
 @click.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="LOG...")
@@ -21,7 +23,8 @@ def repair(logs: tuple[Path, ...]) -> None:
       cosim repair logs/motor-offset-free-eompc-20250101-120000-000.rrd
       cosim repair logs/*.rrd logs/*.mcap
     """
-    from cosim.recorders.repair import repair as repair_log
+    with interrupts.after_imports():
+        from cosim.recorders.repair import repair as repair_log
 
     for path in logs:
         click.echo(repair_log(path).describe())
