@@ -89,6 +89,12 @@ class Outcome:
         return self.rms <= max(1.5e-6, 3.0 * self.noise) + 1e-12
 
     @property
+    def landed(self) -> bool:
+        """At the requested arrival already inside the 2 um band: what a breakaway above the Coulomb level
+        leaves no other way to settle (a stuck carriage cannot be moved by less than k (Fs - Fc) dt^2/2)."""
+        return self.arrival <= 2e-6
+
+    @property
     def arrival_ok(self) -> bool:
         return self.arrival <= 50e-6
 
@@ -153,6 +159,8 @@ def report(drawn: list[list[str]], outcomes: list[list[Outcome]]) -> str:
         f"| error at arrival <= 50 um | {rate('arrival_ok')} |",
         f"| settled inside 2 um <= 0.2 s after arrival | {rate('settle_ok')} |",
         f"| all three | {rate('ok')} |",
+        "",
+        f"error at the arrival <= 2 um (inside the band already): {rate('landed')}",
         "",
         "all three, by noise: "
         + ", ".join(

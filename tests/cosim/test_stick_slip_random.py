@@ -59,3 +59,14 @@ def test_the_class_with_friction_off_the_model_keeps_its_pass_rate() -> None:
     assert sum(o.arrival_ok for o in runs) == len(runs)
     assert sum(o.rms_ok for o in runs) >= 15  # 16 measured: a breakaway above the model's level hunts
     assert sum(o.ok for o in runs) >= 9  # 10 measured
+
+
+def test_with_a_breakaway_above_the_coulomb_level_the_landing_decides() -> None:
+    """Session 9 (README, "Where the class is decided: the landing"): with only the Coulomb level known,
+    the runs already inside the 2 um band at the requested arrival meet every target in 81 % of 450,
+    the others in 20 %. This subset: 16 of the 20 that land, 7 of the 20 that do not."""
+    runs = [o for per_case in evaluate(cases(40, "coulomb"), seeds=1) for o in per_case]
+    landed = [o for o in runs if o.landed]
+    missed = [o for o in runs if not o.landed]
+    assert len(landed) >= 16 and sum(o.ok for o in landed) >= 0.7 * len(landed)
+    assert sum(o.ok for o in missed) <= 0.45 * len(missed)
