@@ -22,17 +22,26 @@ the requested arrival at most 50 um and it settles inside 2 um at most 0.2 s aft
 cases are drawn from a fixed seed (`--draw`), so two runs of this script judge the same cases.
 
     python benchmarks/grid_stick_slip_random.py [--cases 150] [--seeds 3] [--friction known|off|coulomb] [--jobs 2]
+        [--set KEY=VALUE ...] [--save runs.json] [--against runs.json]
+
+A change's gain on the class is small next to the churn of a stick-slip landing (session 8's friction
+fix: 148 runs fixed, 119 broken), so a tuning is judged run by run: `--save` writes every run's
+figures, `--against` a file saved before compares the same runs (fixed, broken, and the sign test's
+p-value), and `--set` tries a setting on every case (e.g.
+`--set controller.by_kind.offset-free-eompc.estimator_moving.bandwidth_hz=40`).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -184,6 +193,73 @@ def report(drawn: list[list[str]], outcomes: list[list[Outcome]]) -> str:
     return "\n".join(lines)
 
 
+def save(path: Path, drawn: list[list[str]], sets: Sequence[str], outcomes: list[list[Outcome]]) -> None:
+    """Every run's figures, with its case's overrides (as drawn) and the `--set` items, as JSON."""
+    runs = [
+        {"case": i, "seed": seed, "overrides": case, "sets": list(sets), **asdict(o)}
+        for i, (case, per_case) in enumerate(zip(drawn, outcomes, strict=True))
+        for seed, o in enumerate(per_case, 1)
+    ]
+    path.write_text(json.dumps(runs, indent=1))
+
+
+Runs = dict[tuple[int, int], tuple[list[str], Outcome]]
+"""Runs by (case, seed): the case's overrides as drawn, and the outcome."""
+
+
+def load(path: Path) -> Runs:
+    """The runs `save` wrote."""
+    fields = set(Outcome.__dataclass_fields__)
+    return {
+        (r["case"], r["seed"]): (r["overrides"], Outcome(**{k: v for k, v in r.items() if k in fields}))
+        for r in json.loads(path.read_text())
+    }
+
+
+def runs_of(drawn: list[list[str]], outcomes: list[list[Outcome]]) -> Runs:
+    return {(i, seed): (case, o) for i, case in enumerate(drawn) for seed, o in enumerate(outcomes[i], 1)}
+
+
+@dataclass(frozen=True)
+class Paired:
+    """Two evaluations of the same runs: how many meet every target in each, and which changed."""
+
+    runs: int
+    before: int
+    after: int
+    fixed: list[tuple[int, int]]  # (case, seed) meeting every target only after
+    broken: list[tuple[int, int]]  # ... only before
+
+    @property
+    def p_value(self) -> float:
+        """Two-sided sign test of fixed against broken (1 when nothing changed)."""
+        from scipy.stats import binomtest
+
+        changed = len(self.fixed) + len(self.broken)
+        return 1.0 if changed == 0 else float(binomtest(len(self.fixed), changed).pvalue)
+
+
+def check_same_runs(before: Runs, drawn: list[list[str]], seeds: int) -> None:
+    """A ValueError unless `before` holds the runs of these cases (as drawn) on seeds 1..`seeds`."""
+    expected = {(i, seed) for i in range(len(drawn)) for seed in range(1, seeds + 1)}
+    if before.keys() != expected:
+        raise ValueError(
+            f"--against: expected {len(drawn)} cases x {seeds} seeds = {len(expected)} runs but the file has "
+            f"{len(before)} ({len({k[0] for k in before})} cases)"
+        )
+    for (i, _seed), (case, _) in sorted(before.items()):
+        if case != drawn[i]:
+            raise ValueError(f"--against: case {i} is another case there: {_label(case)} against {_label(drawn[i])}")
+
+
+def paired(before: Runs, after: Runs) -> Paired:
+    """The same runs in two evaluations (`check_same_runs`), compared one by one."""
+    keys = sorted(after)
+    fixed = [k for k in keys if after[k][1].ok and not before[k][1].ok]
+    broken = [k for k in keys if before[k][1].ok and not after[k][1].ok]
+    return Paired(len(keys), sum(before[k][1].ok for k in keys), sum(after[k][1].ok for k in keys), fixed, broken)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=150, help="cases drawn (default 150)")
@@ -191,10 +267,35 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--friction", choices=("known", "off", "coulomb"), default="known")
     parser.add_argument("--draw", type=int, default=DRAW, help=f"seed the cases are drawn from (default {DRAW})")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scenario override added to every case (repeatable)",
+    )
+    parser.add_argument("--save", type=Path, help="write every run's figures to this JSON file")
+    parser.add_argument("--against", type=Path, help="compare run by run with a file --save wrote before")
     args = parser.parse_args(argv)
     drawn = cases(args.cases, args.friction, args.draw)
+    before = load(args.against) if args.against else None
+    if before is not None:
+        try:
+            check_same_runs(before, drawn, args.seeds)
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from None
     print(f"friction {args.friction}: ", end="", flush=True)
-    print(report(drawn, evaluate(drawn, args.seeds, args.jobs)))
+    outcomes = evaluate([case + args.sets for case in drawn], args.seeds, args.jobs)
+    print(report([case + args.sets for case in drawn], outcomes))
+    if args.save:
+        save(args.save, drawn, args.sets, outcomes)
+    if before is not None:
+        c = paired(before, runs_of(drawn, outcomes))
+        print(
+            f"\nagainst {args.against}: every target met by {c.before} -> {c.after} of {c.runs} runs; "
+            f"{len(c.fixed)} fixed, {len(c.broken)} broken (sign test p = {c.p_value:.2g})"
+        )
 
 
 if __name__ == "__main__":

@@ -7,11 +7,24 @@ with 6 seeds stays at 47 % (46 % before, 900 runs)). The thresholds allow a run 
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from pathlib import Path
 
 import pytest
 
-from benchmarks.grid_stick_slip_random import NOISES, PITCHES, cases, evaluate
+from benchmarks.grid_stick_slip_random import (
+    NOISES,
+    PITCHES,
+    Paired,
+    cases,
+    check_same_runs,
+    evaluate,
+    load,
+    paired,
+    runs_of,
+    save,
+)
 
 
 def _values(case: list[str]) -> dict[str, float]:
@@ -70,3 +83,39 @@ def test_with_a_breakaway_above_the_coulomb_level_the_landing_decides() -> None:
     missed = [o for o in runs if not o.landed]
     assert len(landed) >= 16 and sum(o.ok for o in landed) >= 0.7 * len(landed)
     assert sum(o.ok for o in missed) <= 0.45 * len(missed)
+
+
+def test_runs_saved_and_compared_run_by_run(tmp_path: Path) -> None:
+    """`--save` and `--against`: the real runs written and read back whole; the same runs again change
+    nothing (the runs are deterministic); a run made to fail before counts as fixed, one made to fail
+    after as broken; another draw or another number of runs is refused, naming what differs."""
+    drawn = cases(3, "known")
+    outcomes = evaluate(drawn, seeds=2)
+    path = tmp_path / "runs.json"
+    save(path, drawn, ["noise.std=5e-7"], outcomes)
+    before = load(path)
+    assert before == runs_of(drawn, outcomes)
+    again = runs_of(drawn, evaluate(drawn, seeds=2))
+    check_same_runs(before, drawn, 2)
+    same = paired(before, again)
+    assert (same.runs, same.before, same.fixed, same.broken, same.p_value) == (6, same.after, [], [], 1.0)
+    assert same.before == sum(o.ok for per_case in outcomes for o in per_case) >= 4
+    ok = sorted(k for k, (_, o) in before.items() if o.ok)
+    failed = dataclasses.replace(before[ok[0]][1], settle=None)
+    assert not failed.ok
+    changed = paired({**before, ok[0]: (before[ok[0]][0], failed)}, again)
+    assert (changed.fixed, changed.broken, changed.after - changed.before) == ([ok[0]], [], 1)
+    changed = paired(before, {**again, ok[1]: (again[ok[1]][0], failed)})
+    assert (changed.fixed, changed.broken) == ([], [ok[1]])
+    with pytest.raises(ValueError, match=r"expected 3 cases x 3 seeds = 9 runs but the file has 6 \(3 cases\)"):
+        check_same_runs(before, drawn, 3)
+    with pytest.raises(ValueError, match="case 0 is another case there"):
+        check_same_runs(before, cases(3, "known", draw=1), 2)
+
+
+def test_the_sign_test_of_a_paired_comparison() -> None:
+    """Session 8's friction fix, 148 runs fixed and 119 broken of 2700: p = 0.086 (two-sided), not
+    significant at 5 %; 20 fixed and 5 broken: p = 0.0041."""
+    keys = [(i, 1) for i in range(300)]
+    assert Paired(2700, 0, 0, keys[:148], keys[148:267]).p_value == pytest.approx(0.0864, abs=5e-4)
+    assert Paired(2700, 0, 0, keys[:20], keys[20:25]).p_value == pytest.approx(0.00408, abs=5e-5)
