@@ -5,12 +5,14 @@ gives the worst over the seeds of: the true RMS error over the last 0.5 s, |erro
 arrival, the settling time inside 2 um counted from the requested arrival, and the energy, with the
 targets of issue 11 (RMS <= max(1.5 um, 3 noise std), arrival <= 50 um, settled <= 0.2 s after).
 
-    python benchmarks/grid_stick_slip.py [--seeds 10] [--full] [--cases "NAME,NAME"]
+    python benchmarks/grid_stick_slip.py [--seeds 10] [--full] [--cases "NAME,NAME"] [--set KEY=VALUE ...]
 
 `--full` adds the one-factor-at-a-time corners of the class (moves 10 um .. 0.24 m both ways, motion
 times, mass +-20 %, damping +-30 %, Coulomb +-30 %, breakaway up to +50 %, cogging x0..x2, noise) and
 two joint corners (Coulomb -30 % and +30 %, each with a breakaway 50 % above it). `--cases` runs only
-the named cases (of either table), e.g. the issue's 10 seeds on the failing ones.
+the named cases (of either table), e.g. the issue's 10 seeds on the failing ones. `--set` adds a
+scenario override to every case, to try a setting on the grid (as on the class at random,
+`grid_stick_slip_random.py --set`).
 """
 
 from __future__ import annotations
@@ -104,8 +106,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--full", action="store_true")
     parser.add_argument("--cases", default="", help="comma-separated case names (of either table)")
+    parser.add_argument(
+        "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", help="added to every case (repeatable)"
+    )
     args = parser.parse_args()
     cases = select(args.cases) if args.cases else {**LISTED, **(FULL if args.full else {})}
+    cases = {name: [*overrides, *args.sets] for name, overrides in cases.items()}
     head = "true RMS [um] | error at arrival [um] | settled after arrival [s] | energy [A^2] | meets"
     print(f"| case (worst of {args.seeds} seeds) | {head} |")
     print("| --- | --- | --- | --- | --- | --- |")
