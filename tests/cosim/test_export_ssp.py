@@ -309,7 +309,7 @@ def c_controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Any:
     [
         ("paper", (), CURRENT_TOL_NOISE),
         ("motor", UNADAPTED, CURRENT_TOL_NOISE),
-        ("motor", (*UNADAPTED, *NOISELESS), CURRENT_TOL),
+        ("motor", (*DELAY_KNOWN, *NOISELESS), CURRENT_TOL),
         ("flexible", (), CURRENT_TOL_NOISE),
     ],
     ids=["paper", "motor", "motor-noiseless", "flexible"],
@@ -320,7 +320,10 @@ def test_the_c_controller_fmu_in_libcosim_equals_cosim_run_applying_u_one_sample
     """The exported C controller FMU (offset-free EOMPC) and the plant, from the .ssp, in libcosim
     (flexible: the flexible axis, its own variable names). The motor's controller without its
     adaptation: the input applied one sample late, unmodelled, makes that loop hunt (2 mm), and a
-    hunting loop grows the C and Python steps' rounding past 1e-8 A (2.2e-8 A at t = 2.42 s)."""
+    hunting loop grows the C and Python steps' rounding past 1e-8 A (2.2e-8 A at t = 2.42 s). Without
+    noise, to 1e-9 A, the motor's controller knows the delay (`input_delay = 1`): unmodelled, the
+    noiseless hunt grew the rounding to 2.5e-9 A with session 9's numpy 2.4.6 and scipy 1.17.1 builds
+    (within 1e-9 A before them)."""
     _libcosimpy()
     scenario = sc.load(name, [*NO_HOLD, *overrides])
     plant = models.ensure_fmu(scenario.builtin_plant, 2)

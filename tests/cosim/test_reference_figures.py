@@ -24,7 +24,11 @@ STORED = Path(__file__).with_name("data") / "reference_figures.json"
 KINDS = ("offset-free-eompc", "eompc", "offset-free-mpc")
 CASES = [(name, kind) for name in ("paper", "motor", "flexible") for kind in KINDS]
 RELATIVE = 1e-9  # the same code on the same inputs: only summation order could move a figure
-ABSOLUTE_M = 1e-15  # for positions that are (close to) zero
+ABSOLUTE_M = 1e-13
+"""For positions that are (close to) zero, and for the micrometre RMS errors taken from 0.2 m
+positions: another build of numpy and scipy (session 9's install: numpy 2.4.6, scipy 1.17.1) moved
+`rms_error_m` by 1.9e-15 m (motor, offset-free MPC) and 1.5e-15 m (flexible, offset-free EOMPC), a
+few units in the last place of the positions; 1e-13 m is still 0.1 pm."""
 
 # The paper's Table I, as published, and how far this project's `paper` scenario may lie from it.
 # Offset-free EOMPC spends 10 % more than the table: our cogging table puts a ripple along the path
