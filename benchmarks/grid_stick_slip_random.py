@@ -286,8 +286,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         except ValueError as exc:
             raise SystemExit(str(exc)) from None
     print(f"friction {args.friction}: ", end="", flush=True)
-    outcomes = evaluate([case + args.sets for case in drawn], args.seeds, args.jobs)
-    print(report([case + args.sets for case in drawn], outcomes))
+    run = [case + args.sets for case in drawn]  # the cases as run; `drawn` names them in the saved file
+    outcomes = evaluate(run, args.seeds, args.jobs)
+    print(report(run, outcomes))
     if args.save:
         save(args.save, drawn, args.sets, outcomes)
     if before is not None:
