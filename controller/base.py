@@ -246,6 +246,7 @@ class Controller:
         if friction is not None:
             y_now = float(sample[na + m])
             known, u_hold = friction.disturbance(x_hat, y_now, float(reference.y_ref[0]), reference.k_star)
+            sample[:na] = x_hat  # at the end of a hold the estimate may be set at rest (FrictionModel.rest_state)
             sample[n] += known  # the planner's disturbance: d^ plus the known friction
         vector, horizon, status, qps, iterations = self.planner.plan(sample, reference.k_star)
         u = vector[:m]
@@ -315,7 +316,18 @@ def _friction_model(
         rows,
         landing,
         bool(settings.friction_rest_decay),
+        _rest_state(plant),
     )
+
+
+def _rest_state(plant: LTIModel) -> NDArray[np.float64] | None:
+    """The plant's state at rest at output 1 with no net input, Eq. (5) with d = 0 (None: the plant needs an
+    input to rest there, i.e. it does not integrate, and static friction cannot stand for that input)."""
+    target = TargetCalculator(augment(plant, disturbance=False))
+    x_rest, u_rest = target.Tx_y[:, 0], target.Tu_y[:, 0]
+    if np.max(np.abs(plant.B @ u_rest)) > 1e-9 * np.max(np.abs(x_rest)):  # B u_rest = (I - A) x_rest
+        return None
+    return x_rest.copy()
 
 
 def _adaptation(ctrl: Controller, settings: ControllerSettings) -> Adaptation | None:

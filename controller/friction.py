@@ -42,6 +42,14 @@ unobservable. With the Coulomb level Fc known (model file ``[friction] coulomb_A
   rests within one noise standard deviation of the set point pushes it out more often than in. With
   2 um noise the issue-11 class at random (benchmarks/grid_stick_slip_random.py, 6 seeds) met every
   target in 55 % of the runs with the 1 um band and the 5-standard-error test, 69 % with these.
+- **the end of a hold**: a held carriage is at rest where its measurements are, known to sigma^/sqrt(n)
+  after n samples, while the state estimate, at 30 Hz, carries about one sigma^ of the last
+  measurement. So when a hold ends (a new move, or its mean off the set point) and its measurements
+  are those of a carriage at rest (their spread at most 2 sigma^), the estimate is set at rest at
+  their mean (``rest_state``: the model's state at rest per unit of output) before the plan starts
+  from it. The correction of a carriage stuck off target is then planned from where it is: on the
+  issue-11 class at random (friction known, 6 seeds on three draws, 2700 runs) 86.1 -> 88.9 % of the
+  runs meet every target (158 fixed, 83 broken; 1 um noise 81 -> 87 %, 2 um 67 -> 74 %).
 - **the arrival** (with the adaptation, :mod:`controller.adaptation`): the Coulomb level and the
   static band are currents of the plant, while the planner and the estimator work in the model's
   units, in which the plant's current counts 1 + g times (g the fitted gain error). While moving that
@@ -101,6 +109,12 @@ estimate to integrate the rest at every start."""
 _MIN_HOLD_SAMPLES = 5
 """Samples of a hold before its mean measurement may end it."""
 
+_REST_SPREAD = 2.0
+"""A hold's measurements are those of a carriage at rest when their standard deviation is at most this many
+sigma^ (a carriage that moved while held, on a plant without static friction, spreads them wider): the estimate
+is then set at rest at their mean when the hold ends. For 5 samples of white noise, 4 sigma^2 is exceeded with
+probability 0.003."""
+
 
 def _sign(value: float) -> float:
     return 1.0 if value > 0.0 else -1.0 if value < 0.0 else 0.0
@@ -117,12 +131,16 @@ class FrictionModel:
         rows: NDArray[np.float64],
         landing: Landing | None = None,
         rest_decay: bool = False,
+        rest_state: NDArray[np.float64] | None = None,
     ):
         """``rows`` (2, n + 1): the estimated output and velocity on the augmented estimate [x^; d^];
         ``landing``: land a carriage that breaks away after the arrival (:mod:`controller.landing`);
-        ``rest_decay``: from rest after the arrival, compensate the decayed level, not the full one."""
+        ``rest_decay``: from rest after the arrival, compensate the decayed level, not the full one;
+        ``rest_state`` (k,): the first k states of the estimate at rest at output 1, with no net input
+        (None: the model does not rest at every output, and a hold's end leaves the estimate as it is)."""
         self.coulomb, self.hold_band, self.rest_velocity = coulomb, hold_band, rest_velocity
         self._rows = rows
+        self.rest_state = rest_state
         self._d_index = rows.shape[1] - 1
         self.holding = True
         self._first = self._sum = self._sum_sq = 0.0  # of the measurements since the hold began
@@ -219,7 +237,11 @@ class FrictionModel:
                     if landed:
                         self._start_hold()
                     return self.known, u
+        was_holding = self.holding
         self._update_hold(error, speed, y, y_ref, k_star)
+        if was_holding and not self.holding and self._rest_at(x_hat):
+            y_hat, speed = (self._rows @ x_hat).tolist()
+            error = y_ref - y_hat
         if self.holding:
             half = 0.5 * self.coulomb * self.scale
             u_hold = min(max(0.0, -d_hat - half), -d_hat + half)
@@ -235,6 +257,17 @@ class FrictionModel:
             self.direction = direction
         self.known = -(self.level if moving or self.rest_decay else self.coulomb) * direction * self.scale
         return self.known, None
+
+    def _rest_at(self, x_hat: NDArray[np.float64]) -> bool:
+        """At the end of a hold whose measurements are a carriage's at rest: ``x_hat`` at rest at their mean."""
+        n, rest = self._count, self.rest_state
+        if rest is None or n < _MIN_HOLD_SAMPLES or self.noise_std <= 0.0:
+            return False
+        mean, spread = self._sum / n, _REST_SPREAD * self.noise_std
+        if self._sum_sq / n - mean * mean > spread * spread:
+            return False
+        x_hat[: rest.size] = rest * (self._first + mean)
+        return True
 
     def _update_hold(self, error: float, speed: float, y: float, y_ref: float, k_star: int) -> None:
         """End the hold (a new move, or a significant mean error), or begin one (arrived and at rest)."""

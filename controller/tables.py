@@ -114,6 +114,10 @@ def controller_tables(ctrl: Controller) -> ControllerTables:
         scalars["noise_samples"] = float(friction._NOISE_SAMPLES)
         scalars["rest_decay"] = float(fm.rest_decay)
         arrays["friction_rows"] = fm._rows
+        scalars["rest_spread"] = friction._REST_SPREAD
+        sizes["rest_n"] = 0 if fm.rest_state is None else fm.rest_state.size  # FrictionModel.rest_state
+        if fm.rest_state is not None:
+            arrays["friction_rest"] = fm.rest_state
         if fm.landing is not None:  # controller.landing: its physics and constants
             land = fm.landing
             scalars.update(landing=1.0, land_dt=land.dt, land_alpha=land.alpha, land_phi1=land.phi1)

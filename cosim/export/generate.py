@@ -124,6 +124,7 @@ def _config(tables: ControllerTables, scenario: str) -> str:
         f"#define EOMPC_HAS_F {s['has_f']}",
         f"#define EOMPC_IN_FLIGHT {s['in_flight']} /* inputs in flight (input_delay): states after the plant's */",
         f"#define EOMPC_FRICTION {s['friction']}",
+        f"#define EOMPC_REST_N {s.get('rest_n', 0)} /* states set at rest when a hold ends (FrictionModel.rest_state) */",
         f"#define EOMPC_ADAPTATION {s['adaptation']} /* controller.adaptation */",
         f"#define EOMPC_DT {c_literal(k['dt'])} /* {k['dt']!r} s */",
         f"#define EOMPC_FEAS_TOL {c_literal(k['feas_tol'])}",
@@ -134,7 +135,7 @@ def _config(tables: ControllerTables, scenario: str) -> str:
         f"#define EOMPC_NO_BOUND {c_literal(k['no_bound'])}",
     ]
     friction = ["coulomb", "hold_band", "rest_velocity", "entry", "significance", "known_significance"]
-    friction += ["noise_bands", "decay", "floor"]
+    friction += ["noise_bands", "decay", "floor", "rest_spread"]
     for name in friction:
         lines.append(f"#define EOMPC_{name.upper()} {c_literal(k.get(name, 0.0))}")
     lines.append(f"#define EOMPC_MIN_HOLD_SAMPLES {int(k.get('min_hold_samples', 0))}")
@@ -160,7 +161,7 @@ def _data(tables: ControllerTables) -> tuple[str, str]:
         size = max(np.asarray(values).size, 1)
         header.append(f"extern const double eompc_{name}[{size}];")
         source.append(_table(name, np.asarray(values, dtype=np.float64)))
-    for name in ("friction_rows", "adapt_A", "adapt_B", "adapt_C", "adapt_velocity"):
+    for name in ("friction_rows", "friction_rest", "adapt_A", "adapt_B", "adapt_C", "adapt_velocity"):
         if name not in tables.arrays:  # declared for every controller: the C step refers to them
             header.append(f"extern const double eompc_{name}[1];")
             source.append(_table(name, np.zeros(1)))

@@ -152,3 +152,76 @@ def test_from_the_arrival_the_friction_is_in_the_models_units():
     assert u_hold == pytest.approx(0.2 - 0.5 * 0.3 * 0.8, abs=1e-15)  # clip(0, -d^ - Fc (1 + g) / 2, ...)
     known, u_hold = model.disturbance(x, 0.0, 0.4, 10)
     assert model.scale == 1.0 and known == pytest.approx(-0.3, abs=1e-15)
+
+
+# The end of a hold (FrictionModel.rest_state): ROWS' model rests at output 1 in the state [1, 0].
+REST = np.array([1.0, 0.0])
+
+
+def resting(std=0.5e-6, seed=3):
+    """A model with rest_state that has learned the noise (40 samples on the set point), then moved."""
+    model, rng = FrictionModel(0.3, 1e-6, 1e-3, ROWS, rest_state=REST), np.random.default_rng(seed)
+    model.reset()
+    for y in std * rng.standard_normal(40):
+        model.disturbance(at_rest(y, 0.0), y, 0.0, 0)
+    model.disturbance(at_rest(0.0, 0.0), 0.0, 0.0, 5)  # a move ends that hold
+    return model
+
+
+def hold_until_broken(model, measurements, estimate_error):
+    """Hold on ``measurements`` (the estimate off each by ``estimate_error``) until the hold ends; the
+    estimate of the sample that ended it, after the call, and the known disturbance."""
+    model.disturbance(at_rest(measurements[0], 0.02), measurements[0], 0.0, 0)  # arrived, at rest: held
+    assert model.holding
+    for y in measurements[1:]:
+        x_hat = at_rest(y + estimate_error, 0.02)
+        known, _ = model.disturbance(x_hat, y, 0.0, 0)
+        if not model.holding:
+            return x_hat, known
+    raise AssertionError("the hold did not end")
+
+
+def test_a_hold_that_ends_off_target_sets_the_estimate_at_rest_at_its_mean():
+    """Stuck 1.8 um off (measurements 1.8 +- 0.3 um; entered inside 2 bands, ended beyond 1), the estimate
+    1.2 um off them: the correction starts from the mean of the hold's measurements, at rest, and d^ is
+    left as it was."""
+    model = resting()
+    measurements = alternating(1.8e-6, 0.3e-6, 12)
+    x_hat, known = hold_until_broken(model, measurements, 1.2e-6)
+    n = model._count
+    assert x_hat[0] == pytest.approx(np.mean(measurements[:n]), abs=1e-15)
+    assert x_hat[1] == 0.0 and x_hat[2] == 0.02
+    assert known == pytest.approx(+0.3)  # the direction from the mean: back towards the set point
+
+
+def test_a_carriage_that_moved_while_held_keeps_its_estimate():
+    """The hold's measurements spread wider than 2 sigma^ (a carriage creeping 1 um a sample while held,
+    with 0.5 um noise): they are not a carriage at rest, and the estimate is not moved."""
+    model = resting()
+    measurements = [1.5e-6 + 1e-6 * k for k in range(12)]
+    x_hat, _ = hold_until_broken(model, measurements, 0.7e-6)
+    n = model._count
+    assert x_hat[0] == pytest.approx(measurements[n - 1] + 0.7e-6, abs=1e-15)
+
+
+def test_before_the_noise_is_known_a_hold_keeps_its_estimate():
+    """No hold of 10 samples yet, so no sigma^ to tell rest from motion: the estimate is not moved."""
+    model = FrictionModel(0.3, 1e-6, 1e-3, ROWS, rest_state=REST)
+    model.reset()
+    measurements = alternating(1.8e-6, 0.3e-6, 9)
+    x_hat, _ = hold_until_broken(model, measurements, 1.2e-6)
+    assert model.noise_std == 0.0
+    assert x_hat[0] == pytest.approx(measurements[model._count - 1] + 1.2e-6, abs=1e-15)
+
+
+def test_the_rest_state_is_the_models_state_at_rest_at_output_one():
+    """The paper's model integrates: its rest state at y = 1 has C x = 1 and no velocity. A model with a
+    spring does not rest at every output with no input: it has none."""
+    controller = ctl.make_controller("offset-free-eompc", ctl.PAPER_MODEL, ctl.ControllerSettings(friction_coulomb=0.3))
+    rest = controller.friction.rest_state
+    model = ctl.PAPER_MODEL
+    assert (model.C @ rest)[0] == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(model.A @ rest, rest, rtol=0, atol=1e-12)
+    spring = ctl.LTIModel(A=[[0.9, 0.05], [0.0, 0.8]], B=[[0.0], [0.1]], C=[[1.0, 0.0]], dt=0.01)
+    with_spring = ctl.make_controller("offset-free-eompc", spring, ctl.ControllerSettings(friction_coulomb=0.3))
+    assert with_spring.friction.rest_state is None

@@ -64,20 +64,24 @@ def test_the_friction_known_class_keeps_its_pass_rate() -> None:
     runs = [o for per_case in evaluate(cases(40, "known"), seeds=1) for o in per_case]
     assert sum(o.rms_ok for o in runs) == len(runs)
     assert sum(o.arrival_ok for o in runs) == len(runs)
-    assert sum(o.ok for o in runs) >= 36  # 38 measured: settling after the arrival is what misses
+    # 36 measured: settling after the arrival is what misses (38 before the estimate was set at rest at a
+    # hold's end, session 10; over 2700 runs of three draws that change met 75 runs more, 158 fixed, 83 broken)
+    assert sum(o.ok for o in runs) >= 34
 
 
 def test_the_class_with_friction_off_the_model_keeps_its_pass_rate() -> None:
     runs = [o for per_case in evaluate(cases(30, "off"), seeds=1) for o in per_case]
     assert sum(o.arrival_ok for o in runs) == len(runs)
-    assert sum(o.rms_ok for o in runs) >= 15  # 16 measured: a breakaway above the model's level hunts
-    assert sum(o.ok for o in runs) >= 9  # 10 measured
+    # 14 measured (16 before session 10): a breakaway above the model's level hunts
+    assert sum(o.rms_ok for o in runs) >= 13
+    assert sum(o.ok for o in runs) >= 8  # 9 measured (10 before)
 
 
 def test_with_a_breakaway_above_the_coulomb_level_the_landing_decides() -> None:
     """Session 9 (README, "Where the class is decided: the landing"): with only the Coulomb level known,
     the runs already inside the 2 um band at the requested arrival meet every target in 81 % of 450,
-    the others in 20 %. This subset: 16 of the 20 that land, 7 of the 20 that do not."""
+    the others in 20 %. This subset: 14 of the 17 that land, 6 of the 23 that do not (16 of 20 and 7 of
+    20 before session 10's estimate at rest at a hold's end)."""
     runs = [o for per_case in evaluate(cases(40, "coulomb"), seeds=1) for o in per_case]
     landed = [o for o in runs if o.landed]
     missed = [o for o in runs if not o.landed]

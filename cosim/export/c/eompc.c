@@ -387,6 +387,19 @@ static int hold_broken(friction_state *f, double y, double y_ref) {
     return off > hold_band(f) && off > EOMPC_SIGNIFICANCE * sqrt(variance / (n - 1));
 }
 
+/* FrictionModel._rest_at: at the end of a hold whose measurements are a carriage's at rest, x_hat at rest at
+   their mean (1 when set) */
+static int rest_at(const friction_state *f, double *x_hat) {
+    const int n = f->count;
+    double mean, spread;
+    int i;
+    if (EOMPC_REST_N == 0 || n < (int)EOMPC_MIN_HOLD_SAMPLES || f->noise_std <= 0.0) return 0;
+    mean = f->sum / n, spread = EOMPC_REST_SPREAD * f->noise_std;
+    if (f->sum_sq / n - mean * mean > spread * spread) return 0;
+    for (i = 0; i < EOMPC_REST_N; ++i) x_hat[i] = eompc_friction_rest[i] * (f->first + mean);
+    return 1;
+}
+
 #if EOMPC_LANDING
 /* ------------------------------------------------------------------ landing.Landing */
 
@@ -474,10 +487,11 @@ static int landing_step(landing_state *l, double y, double y_ref, double speed, 
 #endif /* EOMPC_LANDING */
 
 /* The known disturbance of this sample; *hold = 1 and *u_hold the input when held. */
-static double friction_disturbance(friction_state *f, const double *x_hat, double y, double y_ref, int k_star,
-                                   int *hold, double *u_hold) {
-    const double y_hat = dot(eompc_friction_rows, x_hat, NA), speed = dot(eompc_friction_rows + NA, x_hat, NA);
-    const double d_hat = x_hat[NA - 1], error = y_ref - y_hat;
+static double friction_disturbance(friction_state *f, double *x_hat, double y, double y_ref, int k_star, int *hold,
+                                   double *u_hold) {
+    double y_hat = dot(eompc_friction_rows, x_hat, NA), speed = dot(eompc_friction_rows + NA, x_hat, NA);
+    const double d_hat = x_hat[NA - 1];
+    double error = y_ref - y_hat;
     double direction, half;
     int moving;
     if (k_star > 0) f->scale = 1.0;
@@ -494,7 +508,13 @@ static double friction_disturbance(friction_state *f, const double *x_hat, doubl
     }
 #endif
     if (f->holding) { /* _update_hold */
-        if (k_star > 0 || hold_broken(f, y, y_ref)) f->holding = 0;
+        if (k_star > 0 || hold_broken(f, y, y_ref)) {
+            f->holding = 0;
+            if (rest_at(f, x_hat)) { /* the estimate at rest where the hold measured the carriage */
+                y_hat = dot(eompc_friction_rows, x_hat, NA), speed = dot(eompc_friction_rows + NA, x_hat, NA);
+                error = y_ref - y_hat;
+            }
+        }
     } else if (k_star == 0 && fabs(error) <= EOMPC_ENTRY * hold_band(f) && fabs(speed) <= EOMPC_REST_VELOCITY) {
         start_hold(f);
         hold_broken(f, y, y_ref);
@@ -726,6 +746,9 @@ static int plan(eompc_controller *c, double *v, int k_star, int *n, double *u0, 
 
 int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_star, eompc_output *out) {
     double x_hat[NA], v[NV], u[EOMPC_M], u_hold = 0.0;
+#if EOMPC_FRICTION
+    double known;
+#endif
     const double *estimate;
     effort e = {0, 0};
     int i, status, n = NMAX, hold = 0;
@@ -758,9 +781,13 @@ int eompc_step(eompc_controller *c, const double *y, const double *y_ref, int k_
 #endif
     c->ad.k_prev = k_star;
 #endif
+#if EOMPC_FRICTION
+    known = friction_disturbance(&c->fr, x_hat, y[0], y_ref[0], k_star, &hold, &u_hold);
+    memcpy(c->sample, x_hat, sizeof(x_hat)); /* at the end of a hold the estimate may be set at rest */
+#endif
     memcpy(v, c->sample, sizeof(v));
 #if EOMPC_FRICTION
-    v[EOMPC_NX] += friction_disturbance(&c->fr, x_hat, y[0], y_ref[0], k_star, &hold, &u_hold);
+    v[EOMPC_NX] += known;
 #endif
     status = plan(c, v, k_star, &n, u, &e);
     memcpy(c->plan_sample, v, sizeof(v));
