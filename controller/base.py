@@ -245,8 +245,10 @@ class Controller:
         u_hold = None
         if friction is not None:
             y_now = float(sample[na + m])
+            held = friction.holding
             known, u_hold = friction.disturbance(x_hat, y_now, float(reference.y_ref[0]), reference.k_star)
-            sample[:na] = x_hat  # at the end of a hold the estimate may be set at rest (FrictionModel.rest_state)
+            if held and not friction.holding:  # a hold's end may have set the estimate at rest (rest_state)
+                sample[:na] = x_hat
             sample[n] += known  # the planner's disturbance: d^ plus the known friction
         vector, horizon, status, qps, iterations = self.planner.plan(sample, reference.k_star)
         u = vector[:m]
